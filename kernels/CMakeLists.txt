@@ -1,0 +1,7 @@
+file(GLOB DANGERMAP_KERNELS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+dangermap_add_library(kernels
+  SOURCES ${DANGERMAP_KERNELS_SOURCES}
+  PUBLIC_DEPS Eigen3::Eigen
+  PRIVATE_DEPS embree TBB::tbb)
+# Hot loops: full optimisation and vectorisation in every build type but Debug.
+target_compile_options(dangermap_kernels PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)

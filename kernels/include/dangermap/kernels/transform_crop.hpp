@@ -1,0 +1,57 @@
+#pragma once
+/// @file
+/// Transform camera-frame points into the base frame, drop invalid and out-of-workspace
+/// points, and compute voxel keys. SIMD fast paths with plain scalar references.
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <vector>
+
+#include "dangermap/kernels/types.hpp"
+
+namespace dangermap::kernels {
+
+/// What to keep. All distances in metres.
+struct CropParams {
+  Eigen::Vector3f center_base = Eigen::Vector3f::Zero();  ///< sphere centre, base frame
+  float radius_m = 1.5f;       ///< keep points within this distance of the centre; <= 0: off
+  bool use_box = false;        ///< also require the point inside `box_min`..`box_max`
+  Eigen::Vector3f box_min = Eigen::Vector3f::Constant(-1.5f);  ///< base frame, inclusive
+  Eigen::Vector3f box_max = Eigen::Vector3f::Constant(1.5f);   ///< base frame, inclusive
+  float min_range_m = 0.0f;    ///< sensor range limits: Euclidean distance from the camera
+  float max_range_m = 1e9f;    ///< origin in the camera frame (inclusive bounds)
+};
+
+/// Counts of a crop pass. input = non_finite + out_of_range + cropped + kept.
+struct CropStats {
+  std::size_t input = 0;         ///< points offered
+  std::size_t non_finite = 0;    ///< NaN or inf in any coordinate
+  std::size_t out_of_range = 0;  ///< outside [min_range_m, max_range_m] from the sensor
+  std::size_t cropped = 0;       ///< outside the sphere or box
+  std::size_t kept = 0;          ///< written to the output
+};
+
+/// Transforms `in` (camera frame) by `T_base_cam` and appends the points that pass the
+/// filters to `out` (base frame) in input order. When `kept_index` is not null, the index
+/// of each kept input point is appended to it. SIMD (runtime-dispatched AVX2 where the CPU
+/// has it). Not thread-safe on the same output; safe on disjoint inputs/outputs.
+CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
+                        const CropParams& params, PointsSoA& out,
+                        std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+
+/// Plain scalar reference of `transformCrop`; identical output.
+CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
+                                 const CropParams& params, PointsSoA& out,
+                                 std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+
+/// Voxel keys of `points` (structure of arrays out: `kx`, `ky`, `kz` resized to the point
+/// count), with OctoMap's rounding: floor(inv_resolution · c) in double precision.
+void computeKeys(const PointsSoA& points, double inv_resolution, std::vector<std::int32_t>& kx,
+                 std::vector<std::int32_t>& ky, std::vector<std::int32_t>& kz) noexcept;
+
+/// Plain scalar reference of `computeKeys`.
+void computeKeysReference(const PointsSoA& points, double inv_resolution,
+                          std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
+                          std::vector<std::int32_t>& kz) noexcept;
+
+}  // namespace dangermap::kernels
