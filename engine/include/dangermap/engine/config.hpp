@@ -1,0 +1,87 @@
+#pragma once
+/// @file
+/// Configuration of the mapping engine. Every default is the paper's Table I where the
+/// paper gives one; every struct has `validate()`, which throws dangermap::Error naming
+/// the bad value.
+
+#include <cstdint>
+#include <string>
+
+#include "dangermap/kernels/outlier_removal.hpp"
+#include "dangermap/kernels/transform_crop.hpp"
+#include "dangermap/kernels/voxel_downsample.hpp"
+
+namespace dangermap::engine {
+
+/// The danger map itself: voxel size and the Eq. 1 decay.
+struct MapConfig {
+  double resolution_m = 0.05;          ///< voxel edge (Table I: 5 cm)
+  float alpha = 0.3f;                  ///< Eq. 1 decay rate α (Table I)
+  float occupied_cost = 0.999f;        ///< cost a voxel is reset to when seen occupied (Eq. 1)
+  float cost_floor = 0.01f;            ///< a decayed cost below this becomes 0 (voxel leaves)
+  double hold_gap_s = 1.0;             ///< Δt of one update is capped here: time a voxel spent
+                                       ///< unobserved beyond this does not decay it (hold)
+  bool decay_unobserved = false;       ///< also decay voxels no ray observed (off: they hold)
+  double occupied_now_window_s = 0.25; ///< a camera's occupied voxels count as "now" this long
+  void validate() const;
+};
+
+/// How the observed-free voxels of a frame are found.
+enum class FreeSpaceBackend {
+  kAuto,        ///< the fastest backend valid for the frame (projective when organised)
+  kDda,         ///< exact 3D-DDA per ray, OctoMap computeRayKeys semantics
+  kEmbree,      ///< rays against an Embree BVH of the costed voxels
+  kProjective,  ///< costed voxels projected into the organised depth image
+};
+
+/// Which rays are cast.
+enum class RayMode {
+  kExact,        ///< one ray per point (OctoMap insertPointCloud)
+  kDiscretized,  ///< one ray per unique endpoint voxel centre (insertPointCloud discretize=true)
+};
+
+/// Where statistical outlier removal runs in the pre-processing chain.
+enum class OutlierStage {
+  kOff,               ///< no outlier removal
+  kBeforeDownsample,  ///< the paper's order: crop → outlier removal → downsample (slow)
+  kAfterDownsample,   ///< crop → downsample → outlier removal on the leaf centroids (fast)
+};
+
+/// Per-frame pre-processing (paper III-D).
+struct PreprocessConfig {
+  kernels::CropParams crop;                          ///< Table I: 1.5 m sphere around the base
+  bool downsample = true;                            ///< voxel-grid downsample to centroids
+  float downsample_leaf_m = 0.05f;                   ///< leaf size (defaults to the voxel size)
+  OutlierStage outlier_stage = OutlierStage::kAfterDownsample;  ///< see OutlierStage
+  kernels::OutlierRemovalParams outliers{8, 2.0};     ///< k neighbours, σ multiplier
+  bool cropped_points_clear_space = true;  ///< rays to points outside the crop still clear
+                                           ///< free space (their endpoints are not occupied)
+  void validate() const;
+};
+
+/// The integrator: pre-processing, ray casting and threading.
+struct IntegratorConfig {
+  MapConfig map;                                   ///< see MapConfig
+  PreprocessConfig preprocess;                     ///< see PreprocessConfig
+  RayMode ray_mode = RayMode::kDiscretized;        ///< see RayMode
+  FreeSpaceBackend backend = FreeSpaceBackend::kAuto;  ///< see FreeSpaceBackend
+  double max_range_m = -1.0;  ///< OctoMap maxrange: longer rays are cut, no endpoint; < 0 off
+  int num_threads = 0;        ///< TBB arena size; 0 = all cores
+  int max_cameras = 32;       ///< camera ids must be in [0, max_cameras); at most 32
+  void validate() const;
+};
+
+/// Parses "dda", "embree", "projective", "auto".
+FreeSpaceBackend parseBackend(const std::string& name);
+/// Parses "exact", "discretized".
+RayMode parseRayMode(const std::string& name);
+/// Parses "off", "before_downsample", "after_downsample".
+OutlierStage parseOutlierStage(const std::string& name);
+/// Name of a backend, as parseBackend takes it.
+const char* toString(FreeSpaceBackend backend);
+/// Name of a ray mode, as parseRayMode takes it.
+const char* toString(RayMode mode);
+/// Name of an outlier stage, as parseOutlierStage takes it.
+const char* toString(OutlierStage stage);
+
+}  // namespace dangermap::engine

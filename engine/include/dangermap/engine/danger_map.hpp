@@ -1,0 +1,129 @@
+#pragma once
+/// @file
+/// The mutable danger map: per-voxel cost (Eq. 1), last-update time and the "occupied now"
+/// layer, updated a frame at a time by the Integrator.
+
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "dangermap/engine/snapshot.hpp"
+
+namespace dangermap::engine {
+
+/// The cube of voxels in which costed voxels can exist (the crop region), with direct-mapped
+/// per-voxel flags so that ray casting tests "is this voxel costed?" with one load.
+class WorkspaceIndex {
+ public:
+  WorkspaceIndex() = default;
+  /// Covers every voxel that has a point of [lo, hi] (base frame) in it.
+  WorkspaceIndex(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double resolution);
+
+  bool valid() const noexcept { return !costed_.empty(); }
+  /// True when k lies in the cube.
+  bool contains(const VoxelKey& k) const noexcept {
+    return static_cast<std::uint32_t>(k.x - min_.x) < static_cast<std::uint32_t>(nx_) &&
+           static_cast<std::uint32_t>(k.y - min_.y) < static_cast<std::uint32_t>(ny_) &&
+           static_cast<std::uint32_t>(k.z - min_.z) < static_cast<std::uint32_t>(nz_);
+  }
+  /// Linear index of k (must be contained).
+  std::size_t index(const VoxelKey& k) const noexcept {
+    return static_cast<std::size_t>(k.x - min_.x) +
+           static_cast<std::size_t>(nx_) *
+               (static_cast<std::size_t>(k.y - min_.y) +
+                static_cast<std::size_t>(ny_) * static_cast<std::size_t>(k.z - min_.z));
+  }
+  /// Key of linear index i.
+  VoxelKey key(std::size_t i) const noexcept {
+    const auto x = static_cast<std::int32_t>(i % nx_);
+    const auto y = static_cast<std::int32_t>((i / nx_) % ny_);
+    const auto z = static_cast<std::int32_t>(i / (static_cast<std::size_t>(nx_) * ny_));
+    return {min_.x + x, min_.y + y, min_.z + z};
+  }
+  std::size_t cellCount() const noexcept { return costed_.size(); }
+  /// 1 where the voxel has cost > 0.
+  const std::uint8_t* costedFlags() const noexcept { return costed_.data(); }
+  void setCosted(const VoxelKey& k, bool on) noexcept {
+    if (contains(k)) costed_[index(k)] = on ? 1 : 0;
+  }
+  VoxelKey minKey() const noexcept { return min_; }
+  int nx() const noexcept { return nx_; }
+  int ny() const noexcept { return ny_; }
+  int nz() const noexcept { return nz_; }
+
+ private:
+  VoxelKey min_;
+  int nx_ = 0, ny_ = 0, nz_ = 0;
+  std::vector<std::uint8_t> costed_;
+};
+
+/// What one frame changes in the map; produced by the integrator's parallel stage.
+struct FrameUpdate {
+  int camera_id = 0;
+  double stamp_s = 0.0;
+  std::vector<VoxelKey> occupied;       ///< unique endpoint voxels of the frame
+  std::vector<VoxelKey> observed_free;  ///< costed voxels a ray crossed, not occupied
+};
+
+/// Counts from applying one FrameUpdate.
+struct ApplyStats {
+  std::size_t reset = 0;      ///< voxels set to the occupied cost
+  std::size_t decayed = 0;    ///< observed-free voxels decayed by Eq. 1
+  std::size_t removed = 0;    ///< voxels whose cost reached 0
+  std::size_t held = 0;       ///< costed voxels not observed (held, or decayed if configured)
+};
+
+/// The live danger map. One writer (the Integrator); readers take snapshots.
+class DangerMap : public MapReader {
+ public:
+  /// Throws dangermap::Error for an invalid config.
+  explicit DangerMap(const MapConfig& config);
+
+  /// Restricts costed voxels to the voxels of the box [lo, hi] (the crop region) and turns
+  /// on the direct-mapped workspace index. Call before the first frame.
+  void setWorkspace(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi);
+  /// The workspace index (invalid when no workspace was set).
+  const WorkspaceIndex& workspace() const noexcept { return workspace_; }
+
+  /// True when voxel k has cost > 0 (fast through the workspace index when valid).
+  bool isCosted(const VoxelKey& k) const noexcept;
+
+  /// Applies one frame: occupied → occupied_cost; observed free → Eq. 1 with the voxel's own
+  /// Δt (capped at hold_gap_s); others held (or decayed when decay_unobserved). Updates the
+  /// occupied-now layer of the frame's camera. Not thread-safe (single writer).
+  ApplyStats apply(const FrameUpdate& update);
+
+  /// Sets a voxel's cost directly (tests, tools, loading a saved map); 0 removes it.
+  void setCost(const VoxelKey& k, float cost, double stamp_s);
+
+  /// Publishes a snapshot of the current state; readers get it from latestSnapshot().
+  std::shared_ptr<const Snapshot> publish();
+  /// The newest published snapshot (null before the first publish). Thread-safe.
+  std::shared_ptr<const Snapshot> latestSnapshot() const;
+
+  /// Keys whose cost or occupancy changed since the last call (for the OctoMap mirror).
+  std::vector<VoxelKey> drainChangedKeys();
+  /// Turns change tracking on or off (off by default, so an unmirrored map does not grow a
+  /// change list).
+  void setTrackChanges(bool on) { track_changes_ = on; }
+
+ private:
+  void setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c, double stamp_s);
+  void decayUnobserved(double stamp_s, ApplyStats& stats);
+  void noteChanged(const VoxelKey& k);
+
+  WorkspaceIndex workspace_;
+  std::array<std::vector<VoxelKey>, 32> camera_occupied_;
+  std::vector<VoxelKey> changed_;
+  std::vector<std::uint8_t> changed_flag_;  // per workspace cell, dedups changed_
+  bool track_changes_ = false;
+  std::vector<float> scratch_cost_;
+  std::vector<float> scratch_dt_;
+  std::vector<VoxelBlock*> scratch_block_;
+  std::vector<int> scratch_index_;
+  std::uint64_t sequence_ = 0;
+  mutable std::mutex snapshot_mutex_;
+  std::shared_ptr<const Snapshot> latest_;
+};
+
+}  // namespace dangermap::engine

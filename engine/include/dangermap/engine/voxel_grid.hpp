@@ -1,0 +1,111 @@
+#pragma once
+/// @file
+/// The hashed voxel grid: 8³-voxel blocks in an open-addressing hash table, memory
+/// proportional to the blocks touched. Blocks are shared between the live grid and its
+/// snapshots and copied on write, so a snapshot is a cheap, immutable view.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "dangermap/kernels/types.hpp"
+
+namespace dangermap::engine {
+
+using kernels::VoxelKey;
+
+/// Edge length of a block in voxels.
+inline constexpr int kBlockSide = 8;
+/// log2(kBlockSide).
+inline constexpr int kBlockShift = 3;
+/// Voxels per block.
+inline constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
+
+/// Index of a block: voxel key >> 3 on each axis (arithmetic shift, so negative keys work).
+using BlockKey = VoxelKey;
+
+/// The block that holds voxel `k`.
+inline BlockKey blockOf(const VoxelKey& k) noexcept {
+  return {k.x >> kBlockShift, k.y >> kBlockShift, k.z >> kBlockShift};
+}
+/// Linear index of voxel `k` inside its block (x fastest).
+inline int voxelIndexInBlock(const VoxelKey& k) noexcept {
+  constexpr int m = kBlockSide - 1;
+  return (k.x & m) | ((k.y & m) << kBlockShift) | ((k.z & m) << (2 * kBlockShift));
+}
+/// The voxel key of linear index `i` in block `b`.
+inline VoxelKey voxelKeyOf(const BlockKey& b, int i) noexcept {
+  constexpr int m = kBlockSide - 1;
+  return {(b.x << kBlockShift) | (i & m), (b.y << kBlockShift) | ((i >> kBlockShift) & m),
+          (b.z << kBlockShift) | (i >> (2 * kBlockShift))};
+}
+
+/// The per-voxel layers of one block, as structure of arrays.
+struct VoxelBlock {
+  BlockKey key;                                       ///< which block this is
+  std::array<float, kBlockVoxels> cost{};             ///< danger cost in (0, 1]; 0 = not costed
+  std::array<double, kBlockVoxels> last_update_s{};   ///< stamp of the last cost change
+  std::array<std::uint32_t, kBlockVoxels> occupied_cameras{};  ///< bit c: occupied in camera
+                                                               ///< c's latest frame
+  std::array<std::uint64_t, kBlockVoxels / 64> costed_bits{};  ///< bit i: cost[i] > 0
+  int costed_count = 0;    ///< voxels with cost > 0
+  int occupied_count = 0;  ///< voxels with any occupied_cameras bit
+
+  bool empty() const noexcept { return costed_count == 0 && occupied_count == 0; }
+  bool isCosted(int i) const noexcept { return (costed_bits[i >> 6] >> (i & 63)) & 1u; }
+  void setCostedBit(int i, bool on) noexcept {
+    const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+    costed_bits[i >> 6] = on ? (costed_bits[i >> 6] | bit) : (costed_bits[i >> 6] & ~bit);
+  }
+};
+
+/// Hashed grid of VoxelBlocks. Copying a grid is shallow (blocks are shared); mutation
+/// through `mutableBlock` copies a block first when another grid still shares it. Not
+/// thread-safe for writers; a grid that is never mutated may be read from any thread.
+class VoxelGrid {
+ public:
+  /// An empty grid at `resolution_m` (> 0).
+  explicit VoxelGrid(double resolution_m = 0.05);
+
+  double resolution() const noexcept { return resolution_; }
+  double invResolution() const noexcept { return inv_resolution_; }
+
+  /// The block with key `b`, or null.
+  const VoxelBlock* findBlock(const BlockKey& b) const noexcept;
+  /// The block holding voxel `k`, or null.
+  const VoxelBlock* findBlockOfVoxel(const VoxelKey& k) const noexcept {
+    return findBlock(blockOf(k));
+  }
+
+  /// The block `b` for writing: created empty when missing, copied when shared.
+  VoxelBlock& mutableBlock(const BlockKey& b);
+  /// The block `b` for writing if it exists (copied when shared), else null.
+  VoxelBlock* mutableBlockIfExists(const BlockKey& b);
+
+  /// Drops blocks with no costed and no occupied voxel.
+  void removeEmptyBlocks();
+
+  /// Number of blocks.
+  std::size_t blockCount() const noexcept { return blocks_.size(); }
+  /// Bytes held by blocks and the hash table (shared blocks counted in full).
+  std::size_t memoryBytes() const noexcept;
+
+  /// Calls f(const VoxelBlock&) for every block.
+  template <typename F>
+  void forEachBlock(F&& f) const {
+    for (const auto& b : blocks_) f(*b);
+  }
+
+ private:
+  std::size_t slotOf(const BlockKey& b) const noexcept;
+  void rehash(std::size_t capacity);
+
+  double resolution_;
+  double inv_resolution_;
+  std::vector<std::shared_ptr<VoxelBlock>> blocks_;
+  std::vector<std::int32_t> table_;  // open addressing: index into blocks_, -1 empty
+  std::size_t mask_ = 0;
+};
+
+}  // namespace dangermap::engine

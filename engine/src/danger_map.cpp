@@ -1,0 +1,209 @@
+#include "dangermap/engine/danger_map.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dangermap/error.hpp"
+#include "dangermap/kernels/decay.hpp"
+
+namespace dangermap::engine {
+
+WorkspaceIndex::WorkspaceIndex(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                               double resolution) {
+  const double inv = 1.0 / resolution;
+  min_ = kernels::pointToKey(lo, inv);
+  const VoxelKey max = kernels::pointToKey(hi, inv);
+  nx_ = max.x - min_.x + 1;
+  ny_ = max.y - min_.y + 1;
+  nz_ = max.z - min_.z + 1;
+  if (nx_ <= 0 || ny_ <= 0 || nz_ <= 0) {
+    throw makeError("WorkspaceIndex: empty box [", lo.transpose(), "] .. [", hi.transpose(), "]");
+  }
+  const double cells = double(nx_) * ny_ * nz_;
+  if (cells > 256.0 * 1024 * 1024) {
+    throw makeError("WorkspaceIndex: box of ", nx_, "x", ny_, "x", nz_,
+                    " voxels is too large for a direct-mapped index (max 2^28 cells)");
+  }
+  costed_.assign(static_cast<std::size_t>(cells), 0);
+}
+
+DangerMap::DangerMap(const MapConfig& config) : MapReader((config.validate(), config)) {}
+
+void DangerMap::setWorkspace(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+  if (costedCount() != 0) throw Error("DangerMap::setWorkspace: call before the first frame");
+  workspace_ = WorkspaceIndex(lo, hi, resolution());
+  changed_flag_.assign(workspace_.cellCount(), 0);
+}
+
+bool DangerMap::isCosted(const VoxelKey& k) const noexcept {
+  if (workspace_.valid()) {
+    return workspace_.contains(k) && workspace_.costedFlags()[workspace_.index(k)] != 0;
+  }
+  return cost(k) > 0.0f;
+}
+
+void DangerMap::noteChanged(const VoxelKey& k) {
+  if (!track_changes_) return;
+  if (workspace_.valid() && workspace_.contains(k)) {
+    auto& flag = changed_flag_[workspace_.index(k)];
+    if (flag) return;
+    flag = 1;
+  }
+  changed_.push_back(k);
+}
+
+std::vector<VoxelKey> DangerMap::drainChangedKeys() {
+  std::vector<VoxelKey> out;
+  out.swap(changed_);
+  if (workspace_.valid()) {
+    for (const auto& k : out) {
+      if (workspace_.contains(k)) changed_flag_[workspace_.index(k)] = 0;
+    }
+  }
+  return out;
+}
+
+void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c,
+                               double stamp_s) {
+  const bool was = b.isCosted(i);
+  const bool now = c > 0.0f;
+  b.cost[i] = now ? c : 0.0f;
+  b.last_update_s[i] = stamp_s;
+  if (was != now) {
+    b.setCostedBit(i, now);
+    b.costed_count += now ? 1 : -1;
+    workspace_.setCosted(k, now);
+  }
+  noteChanged(k);
+}
+
+void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
+  if (!(c >= 0.0f && c <= 1.0f)) throw makeError("DangerMap::setCost: cost must be in [0, 1], got ", c);
+  if (c > 0.0f && workspace_.valid() && !workspace_.contains(k)) {
+    throw makeError("DangerMap::setCost: voxel (", k.x, ", ", k.y, ", ", k.z,
+                    ") lies outside the workspace");
+  }
+  if (c == 0.0f) {
+    if (VoxelBlock* b = grid_.mutableBlockIfExists(blockOf(k))) {
+      setCostInBlock(*b, voxelIndexInBlock(k), k, 0.0f, stamp_s);
+    }
+    return;
+  }
+  setCostInBlock(grid_.mutableBlock(blockOf(k)), voxelIndexInBlock(k), k, c, stamp_s);
+}
+
+ApplyStats DangerMap::apply(const FrameUpdate& u) {
+  ApplyStats stats;
+  const int cam = u.camera_id;
+  const std::uint32_t bit = 1u << cam;
+
+  // Occupied-now layer: clear this camera's previous frame, then mark the new one.
+  for (const auto& k : camera_occupied_[cam]) {
+    if (VoxelBlock* b = grid_.mutableBlockIfExists(blockOf(k))) {
+      const int i = voxelIndexInBlock(k);
+      if (b->occupied_cameras[i] & bit) {
+        b->occupied_cameras[i] &= ~bit;
+        if (b->occupied_cameras[i] == 0) --b->occupied_count;
+        noteChanged(k);
+      }
+    }
+  }
+
+  // Occupied → reset to 0.999 (Eq. 1).
+  for (const auto& k : u.occupied) {
+    VoxelBlock& b = grid_.mutableBlock(blockOf(k));
+    const int i = voxelIndexInBlock(k);
+    setCostInBlock(b, i, k, config_.occupied_cost, u.stamp_s);
+    if (b.occupied_cameras[i] == 0) ++b.occupied_count;
+    b.occupied_cameras[i] |= bit;
+  }
+  stats.reset = u.occupied.size();
+  camera_occupied_[cam] = u.occupied;
+
+  // Observed free → Eq. 1 with each voxel's own Δt, batched through the vectorised kernel.
+  const std::size_t n = u.observed_free.size();
+  scratch_cost_.resize(n);
+  scratch_dt_.resize(n);
+  scratch_block_.resize(n);
+  scratch_index_.resize(n);
+  std::size_t m = 0;
+  for (const auto& k : u.observed_free) {
+    VoxelBlock* b = grid_.mutableBlockIfExists(blockOf(k));
+    if (!b) continue;
+    const int i = voxelIndexInBlock(k);
+    if (!b->isCosted(i)) continue;
+    const double dt = u.stamp_s - b->last_update_s[i];
+    if (!(dt > 0.0)) continue;  // already updated at this stamp (e.g. another camera)
+    scratch_cost_[m] = b->cost[i];
+    scratch_dt_[m] = static_cast<float>(std::min(dt, config_.hold_gap_s));
+    scratch_block_[m] = b;
+    scratch_index_[m] = i;
+    ++m;
+  }
+  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), m, config_.alpha,
+                      config_.cost_floor);
+  for (std::size_t j = 0; j < m; ++j) {
+    VoxelBlock& b = *scratch_block_[j];
+    const int i = scratch_index_[j];
+    const VoxelKey k = voxelKeyOf(b.key, i);
+    setCostInBlock(b, i, k, scratch_cost_[j], u.stamp_s);
+    if (scratch_cost_[j] == 0.0f) ++stats.removed;
+  }
+  stats.decayed = m;
+
+  if (config_.decay_unobserved) decayUnobserved(u.stamp_s, stats);
+
+  camera_stamp_s_[cam] = std::max(camera_stamp_s_[cam], u.stamp_s);
+  latest_stamp_s_ = std::max(latest_stamp_s_, u.stamp_s);
+  const std::size_t costed_after = costedCount();
+  stats.held = config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
+  if (stats.removed > 0) grid_.removeEmptyBlocks();
+  return stats;
+}
+
+void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {
+  // Every costed voxel not updated at this stamp decays by its time since the last update.
+  scratch_cost_.clear();
+  scratch_dt_.clear();
+  scratch_block_.clear();
+  scratch_index_.clear();
+  std::vector<BlockKey> keys;
+  grid_.forEachBlock([&](const VoxelBlock& b) {
+    if (b.costed_count > 0) keys.push_back(b.key);
+  });
+  for (const auto& bk : keys) {
+    VoxelBlock* b = grid_.mutableBlockIfExists(bk);
+    for (int i = 0; i < kBlockVoxels; ++i) {
+      if (!b->isCosted(i)) continue;
+      const double dt = stamp_s - b->last_update_s[i];
+      if (!(dt > 0.0)) continue;
+      scratch_cost_.push_back(b->cost[i]);
+      scratch_dt_.push_back(static_cast<float>(dt));
+      scratch_block_.push_back(b);
+      scratch_index_.push_back(i);
+    }
+  }
+  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), scratch_cost_.size(),
+                      config_.alpha, config_.cost_floor);
+  for (std::size_t j = 0; j < scratch_cost_.size(); ++j) {
+    VoxelBlock& b = *scratch_block_[j];
+    const int i = scratch_index_[j];
+    setCostInBlock(b, i, voxelKeyOf(b.key, i), scratch_cost_[j], stamp_s);
+    if (scratch_cost_[j] == 0.0f) ++stats.removed;
+  }
+  stats.decayed += scratch_cost_.size();
+}
+
+std::shared_ptr<const Snapshot> DangerMap::publish() {
+  auto snap = std::make_shared<const Snapshot>(*this, ++sequence_);
+  std::lock_guard<std::mutex> lock(snapshot_mutex_);
+  latest_ = snap;
+  return snap;
+}
+
+std::shared_ptr<const Snapshot> DangerMap::latestSnapshot() const {
+  std::lock_guard<std::mutex> lock(snapshot_mutex_);
+  return latest_;
+}
+
+}  // namespace dangermap::engine

@@ -1,0 +1,551 @@
+#include "dangermap/engine/integrator.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <unordered_set>
+
+#include "dangermap/error.hpp"
+#include "dangermap/kernels/embree_boxes.hpp"
+#include "dangermap/kernels/outlier_removal.hpp"
+#include "dangermap/kernels/ray_traversal.hpp"
+#include "dangermap/kernels/transform_crop.hpp"
+#include "dangermap/kernels/voxel_downsample.hpp"
+
+namespace dangermap::engine {
+
+using kernels::PointsSoA;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+constexpr std::uint32_t kNoPixel = 0xFFFFFFFFu;
+
+// Segment o → e against the box [lo, hi]: true when they share more than a point.
+inline bool segmentCrossesBox(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
+                              const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  float t0 = 0.0f, t1 = 1.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float d = e[a] - o[a];
+    if (d == 0.0f) {
+      if (o[a] < lo[a] || o[a] >= hi[a]) return false;
+      continue;
+    }
+    const float inv = 1.0f / d;
+    float ta = (lo[a] - o[a]) * inv;
+    float tb = (hi[a] - o[a]) * inv;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 >= t1) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+const char* toString(FrameStatus s) {
+  switch (s) {
+    case FrameStatus::kIntegrated: return "integrated";
+    case FrameStatus::kEmpty: return "empty";
+    case FrameStatus::kOutOfOrder: return "out_of_order";
+    case FrameStatus::kBadCamera: return "bad_camera";
+    case FrameStatus::kBadStamp: return "bad_stamp";
+  }
+  return "?";
+}
+
+/// Per-frame working memory, reused across frames of the same slot.
+struct Integrator::Scratch {
+  PointsSoA all, inside, pass, tmp;
+  std::vector<std::uint32_t> all_pixel, inside_pixel, pass_pixel;
+  std::vector<std::uint8_t> mask;
+  std::vector<std::int32_t> kx, ky, kz;
+  PointsSoA ray_end;                      // ends of all rays this frame
+  std::vector<std::uint32_t> ray_pixel;   // pixel of each ray (organised, exact mode)
+  std::vector<std::uint32_t> occ_stamp;   // per workspace cell
+  std::vector<std::uint32_t> hit_stamp;   // per workspace cell
+  std::uint32_t generation = 0;
+  tbb::enumerable_thread_specific<std::vector<std::uint32_t>> local_hits;
+  tbb::enumerable_thread_specific<std::vector<VoxelKey>> local_keys;
+  std::vector<float> px_x, px_y, px_z;    // projective: ray end per pixel, NaN = none
+  kernels::VoxelBoxScene boxes;
+  std::vector<VoxelKey> box_keys;
+  std::vector<kernels::Segment> segments;
+  std::vector<std::uint8_t> crossed;
+};
+
+struct Integrator::Impl {
+  tbb::task_arena arena;
+  std::vector<std::unique_ptr<Scratch>> scratch;  // one per frame slot of a batch
+  explicit Impl(int threads) : arena(threads > 0 ? threads : tbb::task_arena::automatic) {}
+  Scratch& slot(std::size_t i) {
+    while (scratch.size() <= i) scratch.push_back(std::make_unique<Scratch>());
+    return *scratch[i];
+  }
+};
+
+Integrator::Integrator(const IntegratorConfig& config)
+    : config_((config.validate(), config)),
+      map_(config.map),
+      impl_(std::make_unique<Impl>(config.num_threads)) {
+  const auto& crop = config_.preprocess.crop;
+  if (crop.radius_m > 0.0f || crop.use_box) {
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(-1e30), hi = Eigen::Vector3d::Constant(1e30);
+    if (crop.radius_m > 0.0f) {
+      lo = (crop.center_base.array() - crop.radius_m).cast<double>();
+      hi = (crop.center_base.array() + crop.radius_m).cast<double>();
+    }
+    if (crop.use_box) {
+      lo = lo.cwiseMax(crop.box_min.cast<double>());
+      hi = hi.cwiseMin(crop.box_max.cast<double>());
+    }
+    const double margin = config_.map.resolution_m;
+    map_.setWorkspace(lo.array() - margin, hi.array() + margin);
+  }
+}
+
+Integrator::~Integrator() = default;
+
+FrameStatus Integrator::check(const kernels::Frame& f, const std::array<double, 32>& last) const {
+  if (f.camera_id < 0 || f.camera_id >= config_.max_cameras) return FrameStatus::kBadCamera;
+  if (!std::isfinite(f.stamp_s) || !f.T_base_cam.matrix().allFinite()) {
+    return FrameStatus::kBadStamp;
+  }
+  if (!(f.stamp_s > last[f.camera_id])) return FrameStatus::kOutOfOrder;
+  if (f.points.empty()) return FrameStatus::kEmpty;
+  return FrameStatus::kIntegrated;
+}
+
+FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate& u) const {
+  FrameStats st;
+  st.camera_id = f.camera_id;
+  st.stamp_s = f.stamp_s;
+  st.points_in = f.points.size();
+  u.camera_id = f.camera_id;
+  u.stamp_s = f.stamp_s;
+  u.occupied.clear();
+  u.observed_free.clear();
+  const auto t0 = Clock::now();
+  const auto& pre = config_.preprocess;
+  const WorkspaceIndex& ws = map_.workspace();
+  const Eigen::Isometry3f T = f.T_base_cam.cast<float>();
+  const Eigen::Vector3f origin = T.translation();
+
+  // Choose the backend now: projective needs one ray per pixel.
+  const bool per_pixel = f.organised && f.camera.fx > 0.0 && f.camera.width > 0 &&
+                         static_cast<std::size_t>(f.camera.width) * f.camera.height ==
+                             f.points.size() &&
+                         config_.ray_mode == RayMode::kExact && !pre.downsample &&
+                         pre.outlier_stage != OutlierStage::kAfterDownsample && ws.valid();
+  FreeSpaceBackend backend = config_.backend;
+  if (backend == FreeSpaceBackend::kAuto) {
+    backend = per_pixel ? FreeSpaceBackend::kProjective : FreeSpaceBackend::kDda;
+  }
+  if (backend == FreeSpaceBackend::kProjective && !per_pixel) backend = FreeSpaceBackend::kDda;
+  if (backend == FreeSpaceBackend::kEmbree && !ws.valid()) backend = FreeSpaceBackend::kDda;
+  st.backend = backend;
+  const bool track_pixels = backend == FreeSpaceBackend::kProjective;
+
+  // 1. Transform and range-check every point (no crop yet).
+  kernels::CropParams range_only = pre.crop;
+  range_only.radius_m = 0.0f;
+  range_only.use_box = false;
+  s.all.clear();
+  s.all_pixel.clear();
+  const kernels::CropStats cs =
+      kernels::transformCrop(f.points, T, range_only, s.all, track_pixels ? &s.all_pixel : nullptr);
+  st.non_finite = cs.non_finite;
+  st.out_of_range = cs.out_of_range;
+
+  // 2. Split into workspace points (endpoints) and pass-through points (free space only).
+  s.inside.clear();
+  s.pass.clear();
+  s.inside_pixel.clear();
+  s.pass_pixel.clear();
+  const bool crop_sphere = pre.crop.radius_m > 0.0f;
+  const float r2 = pre.crop.radius_m * pre.crop.radius_m;
+  const Eigen::Vector3f c = pre.crop.center_base;
+  for (std::size_t i = 0; i < s.all.size(); ++i) {
+    const float x = s.all.x[i], y = s.all.y[i], z = s.all.z[i];
+    bool in = true;
+    if (crop_sphere) {
+      const float dx = x - c.x(), dy = y - c.y(), dz = z - c.z();
+      in = dx * dx + dy * dy + dz * dz <= r2;
+    }
+    if (in && pre.crop.use_box) {
+      in = x >= pre.crop.box_min.x() && x <= pre.crop.box_max.x() && y >= pre.crop.box_min.y() &&
+           y <= pre.crop.box_max.y() && z >= pre.crop.box_min.z() && z <= pre.crop.box_max.z();
+    }
+    if (in) {
+      s.inside.push_back(x, y, z);
+      if (track_pixels) s.inside_pixel.push_back(s.all_pixel[i]);
+    } else {
+      ++st.cropped;
+      if (pre.cropped_points_clear_space) {
+        s.pass.push_back(x, y, z);
+        if (track_pixels) s.pass_pixel.push_back(s.all_pixel[i]);
+      }
+    }
+  }
+
+  // 3. Outlier removal and downsampling of the workspace points (paper III-D).
+  if (pre.outlier_stage == OutlierStage::kBeforeDownsample) {
+    st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
+    kernels::applyMask(s.inside, s.mask, s.tmp);
+    if (track_pixels) {
+      std::size_t k = 0;
+      for (std::size_t i = 0; i < s.mask.size(); ++i) {
+        if (s.mask[i]) s.inside_pixel[k++] = s.inside_pixel[i];
+      }
+      s.inside_pixel.resize(k);
+    }
+    std::swap(s.inside, s.tmp);
+  }
+  if (pre.downsample) {
+    kernels::voxelDownsample(s.inside, {pre.downsample_leaf_m, 0}, s.tmp);
+    std::swap(s.inside, s.tmp);
+  }
+  if (pre.outlier_stage == OutlierStage::kAfterDownsample) {
+    st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
+    kernels::applyMask(s.inside, s.mask, s.tmp);
+    std::swap(s.inside, s.tmp);
+  }
+
+  // 4. Ray ends and occupied keys. Discretized mode casts to unique voxel centres.
+  const double res = config_.map.resolution_m;
+  const double inv_res = 1.0 / res;
+  const double max_range = config_.max_range_m;
+  s.ray_end.clear();
+  s.ray_pixel.clear();
+  if (ws.valid() && s.occ_stamp.size() != ws.cellCount()) {
+    s.occ_stamp.assign(ws.cellCount(), 0);
+    s.hit_stamp.assign(ws.cellCount(), 0);
+    s.generation = 0;
+  }
+  if (++s.generation == 0) {  // wrapped: clear the stamps once every 2^32 frames
+    std::fill(s.occ_stamp.begin(), s.occ_stamp.end(), 0);
+    std::fill(s.hit_stamp.begin(), s.hit_stamp.end(), 0);
+    s.generation = 1;
+  }
+  const std::uint32_t gen = s.generation;
+
+  auto addRay = [&](const Eigen::Vector3f& e, bool endpoint, std::uint32_t pixel) {
+    Eigen::Vector3f end = e;
+    if (max_range >= 0.0 && (e - origin).norm() > max_range) {
+      // OctoMap maxrange: cut the ray, no endpoint.
+      end = origin + (e - origin).normalized() * static_cast<float>(max_range);
+      endpoint = false;
+    }
+    s.ray_end.push_back(end.x(), end.y(), end.z());
+    if (track_pixels) s.ray_pixel.push_back(pixel);
+    if (!endpoint) return;
+    const VoxelKey k = kernels::pointToKey(end.cast<double>(), inv_res);
+    if (ws.valid()) {
+      if (!ws.contains(k)) return;  // numerically on the crop boundary
+      auto& stamp = s.occ_stamp[ws.index(k)];
+      if (stamp == gen) return;
+      stamp = gen;
+    }
+    u.occupied.push_back(k);
+  };
+
+  auto uniqueKeys = [&](const PointsSoA& pts, std::vector<VoxelKey>& keys) {
+    kernels::computeKeys(pts, inv_res, s.kx, s.ky, s.kz);
+    keys.clear();
+    keys.reserve(pts.size());
+    for (std::size_t i = 0; i < pts.size(); ++i) keys.push_back({s.kx[i], s.ky[i], s.kz[i]});
+    std::sort(keys.begin(), keys.end());
+    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  };
+
+  if (config_.ray_mode == RayMode::kExact) {
+    for (std::size_t i = 0; i < s.inside.size(); ++i) {
+      addRay(s.inside.point(i), true, track_pixels ? s.inside_pixel[i] : kNoPixel);
+    }
+    for (std::size_t i = 0; i < s.pass.size(); ++i) {
+      addRay(s.pass.point(i), false, track_pixels ? s.pass_pixel[i] : kNoPixel);
+    }
+  } else {
+    std::vector<VoxelKey>& keys = s.local_keys.local();
+    // Endpoint voxels: deduplicated through the workspace stamps when there is one.
+    if (ws.valid()) {
+      kernels::computeKeys(s.inside, inv_res, s.kx, s.ky, s.kz);
+      keys.clear();
+      for (std::size_t i = 0; i < s.inside.size(); ++i) {
+        const VoxelKey k{s.kx[i], s.ky[i], s.kz[i]};
+        if (!ws.contains(k)) continue;
+        auto& stamp = s.hit_stamp[ws.index(k)];
+        if (stamp == gen) continue;
+        stamp = gen;
+        keys.push_back(k);
+      }
+    } else {
+      uniqueKeys(s.inside, keys);
+    }
+    for (const auto& k : keys) {
+      addRay(kernels::keyToPoint(k, res).cast<float>(), true, kNoPixel);
+    }
+    uniqueKeys(s.pass, keys);
+    for (const auto& k : keys) addRay(kernels::keyToPoint(k, res).cast<float>(), false, kNoPixel);
+    if (ws.valid()) ++s.generation;  // hit_stamp was used for endpoint dedup above
+    if (s.generation == 0) s.generation = 1;
+  }
+  const std::uint32_t hit_gen = s.generation;
+  st.endpoints = u.occupied.size();
+  st.occupied_voxels = u.occupied.size();
+  st.rays = s.ray_end.size();
+  st.preprocess_ms = msSince(t0);
+
+  // 5. Free space: which costed voxels did a ray cross?
+  const auto t1 = Clock::now();
+  const kernels::Grid grid(res);
+  auto isOccupiedThisFrame = [&](const VoxelKey& k) {
+    if (ws.valid()) return ws.contains(k) && s.occ_stamp[ws.index(k)] == gen;
+    return std::binary_search(u.occupied.begin(), u.occupied.end(), k);
+  };
+  if (!ws.valid()) std::sort(u.occupied.begin(), u.occupied.end());
+
+  if (map_.costedCount() > 0 && st.rays > 0) {
+    if (backend == FreeSpaceBackend::kDda) {
+      if (ws.valid()) {
+        for (auto& v : s.local_hits) v.clear();
+        const std::uint8_t* costed = ws.costedFlags();
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, st.rays, 512),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                            auto& hits = s.local_hits.local();
+                            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                              kernels::forEachRayKey(
+                                  origin, s.ray_end.point(i), grid, [&](const VoxelKey& k) {
+                                    if (!ws.contains(k)) return;
+                                    const std::size_t idx = ws.index(k);
+                                    if (costed[idx]) hits.push_back(static_cast<std::uint32_t>(idx));
+                                  });
+                            }
+                          });
+        for (auto& hits : s.local_hits) {
+          for (const std::uint32_t idx : hits) {
+            if (s.hit_stamp[idx] == hit_gen || s.occ_stamp[idx] == gen) continue;
+            s.hit_stamp[idx] = hit_gen;
+            u.observed_free.push_back(ws.key(idx));
+          }
+        }
+      } else {
+        for (auto& v : s.local_keys) v.clear();
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, st.rays, 512),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                            auto& hits = s.local_keys.local();
+                            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                              kernels::forEachRayKey(origin, s.ray_end.point(i), grid,
+                                                     [&](const VoxelKey& k) {
+                                                       if (map_.cost(k) > 0.0f) hits.push_back(k);
+                                                     });
+                            }
+                          });
+        for (auto& hits : s.local_keys) {
+          u.observed_free.insert(u.observed_free.end(), hits.begin(), hits.end());
+        }
+        std::sort(u.observed_free.begin(), u.observed_free.end());
+        u.observed_free.erase(std::unique(u.observed_free.begin(), u.observed_free.end()),
+                              u.observed_free.end());
+        u.observed_free.erase(std::remove_if(u.observed_free.begin(), u.observed_free.end(),
+                                             isOccupiedThisFrame),
+                              u.observed_free.end());
+      }
+    } else if (backend == FreeSpaceBackend::kEmbree) {
+      s.box_keys.clear();
+      map_.forEachCosted([&](const VoxelKey& k, float) {
+        if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
+      });
+      s.boxes.build(s.box_keys, res);
+      s.segments.resize(st.rays);
+      for (std::size_t i = 0; i < st.rays; ++i) s.segments[i] = {origin, s.ray_end.point(i)};
+      s.crossed.assign(s.box_keys.size(), 0);
+      s.boxes.markCrossed(s.segments, s.crossed);
+      for (std::size_t i = 0; i < s.box_keys.size(); ++i) {
+        if (s.crossed[i]) u.observed_free.push_back(s.box_keys[i]);
+      }
+    } else {  // projective
+      const std::size_t npx = static_cast<std::size_t>(f.camera.width) * f.camera.height;
+      const float nan = std::numeric_limits<float>::quiet_NaN();
+      s.px_x.assign(npx, nan);
+      s.px_y.assign(npx, nan);
+      s.px_z.assign(npx, nan);
+      for (std::size_t i = 0; i < st.rays; ++i) {
+        const std::uint32_t p = s.ray_pixel[i];
+        s.px_x[p] = s.ray_end.x[i];
+        s.px_y[p] = s.ray_end.y[i];
+        s.px_z[p] = s.ray_end.z[i];
+      }
+      s.box_keys.clear();
+      map_.forEachCosted([&](const VoxelKey& k, float) {
+        if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
+      });
+      s.crossed.assign(s.box_keys.size(), 0);
+      const Eigen::Isometry3f T_cam_base = T.inverse();
+      const float fx = static_cast<float>(f.camera.fx), fy = static_cast<float>(f.camera.fy);
+      const float cx = static_cast<float>(f.camera.cx), cy = static_cast<float>(f.camera.cy);
+      const int W = f.camera.width, H = f.camera.height;
+      const float fres = static_cast<float>(res);
+      tbb::parallel_for(
+          tbb::blocked_range<std::size_t>(0, s.box_keys.size(), 64),
+          [&](const tbb::blocked_range<std::size_t>& r) {
+            for (std::size_t b = r.begin(); b != r.end(); ++b) {
+              const VoxelKey k = s.box_keys[b];
+              // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
+              const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
+                                       static_cast<float>(k.z * res));
+              const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
+              float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
+              bool behind = false, all_behind = true;
+              for (int corner = 0; corner < 8; ++corner) {
+                const Eigen::Vector3f p((corner & 1) ? hi.x() : lo.x(),
+                                        (corner & 2) ? hi.y() : lo.y(),
+                                        (corner & 4) ? hi.z() : lo.z());
+                const Eigen::Vector3f q = T_cam_base * p;
+                if (q.z() <= 1e-4f) {
+                  behind = true;
+                  continue;
+                }
+                all_behind = false;
+                const float uu = fx * q.x() / q.z() + cx, vv = fy * q.y() / q.z() + cy;
+                umin = std::min(umin, uu);
+                umax = std::max(umax, uu);
+                vmin = std::min(vmin, vv);
+                vmax = std::max(vmax, vv);
+              }
+              if (all_behind) continue;
+              int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
+              if (!behind) {  // a box straddling the image plane searches the whole image
+                u0 = std::max(0, static_cast<int>(std::floor(umin)) - 2);
+                u1 = std::min(W - 1, static_cast<int>(std::ceil(umax)) + 2);
+                v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
+                v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
+              }
+              bool found = false;
+              for (int v = v0; v <= v1 && !found; ++v) {
+                for (int uu = u0; uu <= u1; ++uu) {
+                  const std::size_t p = static_cast<std::size_t>(v) * W + uu;
+                  const float ex = s.px_x[p];
+                  if (std::isnan(ex)) continue;
+                  const Eigen::Vector3f e(ex, s.px_y[p], s.px_z[p]);
+                  if (!segmentCrossesBox(origin, e, lo, hi)) continue;
+                  if (kernels::pointToKey(e.cast<double>(), inv_res) == k) continue;
+                  found = true;
+                  break;
+                }
+              }
+              if (found) s.crossed[b] = 1;
+            }
+          });
+      for (std::size_t i = 0; i < s.box_keys.size(); ++i) {
+        if (s.crossed[i]) u.observed_free.push_back(s.box_keys[i]);
+      }
+    }
+  }
+  st.observed_free = u.observed_free.size();
+  st.freespace_ms = msSince(t1);
+  st.status = FrameStatus::kIntegrated;
+  return st;
+}
+
+FrameStats Integrator::integrate(const kernels::Frame& frame) {
+  auto stats = integrateBatch(std::vector<kernels::Frame>{frame});
+  return stats.front();
+}
+
+std::vector<FrameStats> Integrator::integrateBatch(const std::vector<kernels::Frame>& frames) {
+  const auto t0 = Clock::now();
+  std::vector<FrameStats> stats(frames.size());
+  std::vector<FrameUpdate> updates(frames.size());
+  std::vector<std::size_t> order;
+
+  // Admission: per camera, stamps must increase (also within the batch).
+  std::array<double, 32> last;
+  for (int c = 0; c < 32; ++c) last[c] = map_.cameraStamp(c);
+  std::vector<std::size_t> by_stamp(frames.size());
+  for (std::size_t i = 0; i < frames.size(); ++i) by_stamp[i] = i;
+  std::stable_sort(by_stamp.begin(), by_stamp.end(), [&](std::size_t a, std::size_t b) {
+    return frames[a].stamp_s < frames[b].stamp_s;
+  });
+  for (const std::size_t i : by_stamp) {
+    const auto& f = frames[i];
+    const FrameStatus status = check(f, last);
+    stats[i].status = status;
+    stats[i].camera_id = f.camera_id;
+    stats[i].stamp_s = f.stamp_s;
+    stats[i].points_in = f.points.size();
+    if (status == FrameStatus::kIntegrated) {
+      last[f.camera_id] = f.stamp_s;
+      order.push_back(i);
+    }
+  }
+
+  // Parallel stage: every admitted frame against the map as it was before the batch.
+  impl_->arena.execute([&] {
+    for (std::size_t j = 0; j < order.size(); ++j) impl_->slot(j);
+    tbb::parallel_for(std::size_t{0}, order.size(), [&](std::size_t j) {
+      const std::size_t i = order[j];
+      stats[i] = prepare(frames[i], *impl_->scratch[j], updates[i]);
+      if (updates[i].occupied.empty() && stats[i].rays == 0) stats[i].status = FrameStatus::kEmpty;
+    });
+  });
+
+  // Serial stage: apply in stamp order.
+  bool changed = false;
+  for (const std::size_t i : order) {
+    if (stats[i].status != FrameStatus::kIntegrated) continue;
+    const auto ta = Clock::now();
+    stats[i].apply = map_.apply(updates[i]);
+    stats[i].apply_ms = msSince(ta);
+    changed = true;
+  }
+  if (changed) map_.publish();
+
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    auto& s = stats[i];
+    counters_.points_in += s.points_in;
+    counters_.points_non_finite += s.non_finite;
+    counters_.points_out_of_range += s.out_of_range;
+    switch (s.status) {
+      case FrameStatus::kIntegrated: ++counters_.frames_integrated; break;
+      case FrameStatus::kEmpty: ++counters_.frames_empty; break;
+      case FrameStatus::kOutOfOrder: ++counters_.frames_out_of_order; break;
+      case FrameStatus::kBadCamera: ++counters_.frames_bad_camera; break;
+      case FrameStatus::kBadStamp: ++counters_.frames_bad_stamp; break;
+    }
+    s.total_ms = msSince(t0);
+  }
+  return stats;
+}
+
+void Integrator::computeUpdateKeys(const kernels::Frame& frame, std::vector<VoxelKey>& occupied,
+                                   std::vector<VoxelKey>& free) const {
+  Scratch s;
+  FrameUpdate u;
+  // Reuse prepare() for pre-processing and the ray list, then trace every ray fully.
+  prepare(frame, s, u);
+  const kernels::Grid grid(config_.map.resolution_m);
+  const Eigen::Vector3f origin = frame.T_base_cam.translation().cast<float>();
+  std::unordered_set<VoxelKey, kernels::VoxelKeyHash> free_set;
+  for (std::size_t i = 0; i < s.ray_end.size(); ++i) {
+    kernels::forEachRayKey(origin, s.ray_end.point(i), grid,
+                           [&](const VoxelKey& k) { free_set.insert(k); });
+  }
+  occupied = u.occupied;
+  std::sort(occupied.begin(), occupied.end());
+  for (const auto& k : occupied) free_set.erase(k);
+  free.assign(free_set.begin(), free_set.end());
+  std::sort(free.begin(), free.end());
+}
+
+}  // namespace dangermap::engine
