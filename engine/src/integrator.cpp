@@ -51,6 +51,20 @@ inline bool segmentCrossesBox(const Eigen::Vector3f& o, const Eigen::Vector3f& e
   return true;
 }
 
+// Fraction of the segment o → e at which it enters the box [lo, hi] (0 when o is inside),
+// shortened by a hair so that an open-interval query does not touch the box.
+inline float segmentEntry(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
+                          const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  float t0 = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float d = e[a] - o[a];
+    if (d == 0.0f) continue;
+    const float ta = (lo[a] - o[a]) / d, tb = (hi[a] - o[a]) / d;
+    t0 = std::max(t0, std::min(ta, tb));
+  }
+  return std::max(0.0f, t0 * (1.0f - 1e-6f));
+}
+
 }  // namespace
 
 const char* toString(FrameStatus s) {
@@ -313,7 +327,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
     if (ws.valid()) return ws.contains(k) && s.occ_stamp[ws.index(k)] == gen;
     return std::binary_search(u.occupied.begin(), u.occupied.end(), k);
   };
-  if (!ws.valid()) std::sort(u.occupied.begin(), u.occupied.end());
+  if (!ws.valid()) {
+    std::sort(u.occupied.begin(), u.occupied.end());
+    u.occupied.erase(std::unique(u.occupied.begin(), u.occupied.end()), u.occupied.end());
+    st.occupied_voxels = u.occupied.size();
+  }
 
   if (map_.costedCount() > 0 && st.rays > 0) {
     if (backend == FreeSpaceBackend::kDda) {
@@ -367,8 +385,16 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
       });
       s.boxes.build(s.box_keys, res);
+      // The DDA never reports a ray's own end voxel: stop each segment where it enters it.
       s.segments.resize(st.rays);
-      for (std::size_t i = 0; i < st.rays; ++i) s.segments[i] = {origin, s.ray_end.point(i)};
+      const float fres = static_cast<float>(res);
+      for (std::size_t i = 0; i < st.rays; ++i) {
+        const Eigen::Vector3f e = s.ray_end.point(i);
+        const VoxelKey ek = kernels::pointToKey(e.cast<double>(), inv_res);
+        const Eigen::Vector3f lo(static_cast<float>(ek.x * res), static_cast<float>(ek.y * res),
+                                 static_cast<float>(ek.z * res));
+        s.segments[i] = {origin, origin + (e - origin) * segmentEntry(origin, e, lo, lo.array() + fres)};
+      }
       s.crossed.assign(s.box_keys.size(), 0);
       s.boxes.markCrossed(s.segments, s.crossed);
       for (std::size_t i = 0; i < s.box_keys.size(); ++i) {

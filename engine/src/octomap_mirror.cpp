@@ -29,6 +29,32 @@ float toLogOdds(float p) {
   return octomap::logodds(p);
 }
 
+// Removes the leaf at `key` and every inner node left without children. OctoMap 1.9's own
+// deleteNode deletes an emptied inner node while its (empty) child array is still allocated,
+// which trips an assertion in Debian's build; here an emptied node is first expanded and
+// pruned, which releases the array, before its parent deletes it.
+void deleteLeaf(octomap::OcTree& tree, const octomap::OcTreeKey& key) {
+  constexpr int kDepth = 16;
+  octomap::OcTreeNode* path[kDepth + 1];
+  unsigned idx[kDepth];
+  path[0] = tree.getRoot();
+  if (!path[0]) return;
+  for (int d = 0; d < kDepth; ++d) {
+    idx[d] = octomap::computeChildIdx(key, kDepth - 1 - d);
+    if (!tree.nodeChildExists(path[d], idx[d])) return;  // no such leaf
+    path[d + 1] = tree.getNodeChild(path[d], idx[d]);
+  }
+  if (tree.nodeHasChildren(path[kDepth])) return;
+  tree.deleteNodeChild(path[kDepth - 1], idx[kDepth - 1]);
+  for (int d = kDepth - 1; d >= 1; --d) {
+    if (tree.nodeHasChildren(path[d])) return;
+    tree.expandNode(path[d]);
+    tree.pruneNode(path[d]);
+    tree.deleteNodeChild(path[d - 1], idx[d - 1]);
+  }
+  if (!tree.nodeHasChildren(path[0])) tree.clear();
+}
+
 void configureTree(octomap::OcTree& t) {
   // Occupancy here is the danger cost itself: no clamping towards OctoMap's defaults.
   t.setClampingThresMin(1e-4);
@@ -66,12 +92,12 @@ struct OctomapMirror::Impl {
     if (c > 0.0f) {
       danger.setNodeValue(ok, toLogOdds(c), /*lazy_eval=*/true);
     } else {
-      danger.deleteNode(ok);
+      deleteLeaf(danger, ok);
     }
     if (map.isOccupiedNow(k)) {
       occupied_now.setNodeValue(ok, occupied_now.getClampingThresMaxLog(), true);
     } else {
-      occupied_now.deleteNode(ok);
+      deleteLeaf(occupied_now, ok);
     }
   }
 };
@@ -102,7 +128,7 @@ std::size_t OctomapMirror::sync() {
                      static_cast<std::int32_t>(ok[2]) - kernels::kOctomapKeyOffset};
     if (!impl_->map.isOccupiedNow(k)) stale.push_back(ok);
   }
-  for (const auto& ok : stale) impl_->occupied_now.deleteNode(ok);
+  for (const auto& ok : stale) deleteLeaf(impl_->occupied_now, ok);
   if (!keys.empty() || !stale.empty()) {
     impl_->danger.updateInnerOccupancy();
     impl_->occupied_now.updateInnerOccupancy();
@@ -142,7 +168,8 @@ void writeColorOt(const MapReader& map, const std::string& path) {
     const RiskColour col = riskColour(c);
     tree.setNodeColor(ok, col.r, col.g, col.b);
   });
-  tree.updateInnerOccupancy();
+  // ColorOcTree::updateInnerOccupancy dereferences the root without a check.
+  if (tree.getRoot()) tree.updateInnerOccupancy();
   if (!tree.write(path)) throw makeError("cannot write OctoMap file '", path, "'");
 }
 
