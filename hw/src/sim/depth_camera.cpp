@@ -1,0 +1,364 @@
+#include "dangermap/hw/sim/depth_camera.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "dangermap/error.hpp"
+#include "depth_noise.hpp"
+#include "scene_internal.hpp"
+
+namespace dangermap::hw::sim {
+namespace {
+
+using detail::kInf;
+
+constexpr int kTile = 4;  // 4×4 pixel tiles = one 16-ray packet
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+/// Normalised image coordinates of every column and row: the camera-frame ray of pixel
+/// (u, v) is (ru[u], rv[v], 1), so the ray parameter of a hit is its depth z.
+struct PixelRays {
+  std::vector<double> ru;
+  std::vector<double> rv;
+
+  explicit PixelRays(const kernels::CameraModel& c) : ru(c.width), rv(c.height) {
+    for (int u = 0; u < c.width; ++u) ru[u] = (u - c.cx) / c.fx;
+    for (int v = 0; v < c.height; ++v) rv[v] = (v - c.cy) / c.fy;
+  }
+};
+
+/// Farthest true depth traced: beyond the range so that flying pixels can mix with a
+/// background slightly past max range, and noise can push a surface back inside it.
+double traceLimit(const DepthCameraModel& m) { return m.camera.max_range_m * 1.2 + 0.1; }
+
+void checkPose(const Eigen::Isometry3d& T, const char* what) {
+  const Eigen::Matrix3d R = T.linear();
+  const double err = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
+  if (!T.matrix().allFinite() || err > 1e-6 || R.determinant() <= 0.0) {
+    throw makeError(what, ": T_base_cam is not a finite rigid transform (|R^T R - I| = ", err, ")");
+  }
+}
+
+/// Pass 1 with Embree: exact true depth (+inf for no surface within `t_far`) of every
+/// pixel, 16-ray packets over 4×4 tiles, tile rows in parallel. The callbacks intersect the
+/// exact double rays (see ExactRayContext), so depths match the brute-force reference.
+void traceDepthEmbree(const detail::SceneImpl& scene, const Eigen::Isometry3d& T_base_cam,
+                      const PixelRays& rays, int width, int height, double t_far, double* depth) {
+  const Eigen::Matrix3d R = T_base_cam.linear();
+  const Eigen::Vector3d o = T_base_cam.translation();
+  std::vector<Eigen::Vector3d> origin_local(scene.committed_count);
+  for (std::size_t id = 0; id < scene.committed_count; ++id) {
+    origin_local[id] = detail::toSolidFrame(scene.solids[id].committed, o);
+  }
+  const int tiles_x = (width + kTile - 1) / kTile;
+  const int tiles_y = (height + kTile - 1) / kTile;
+  // Base-frame ray direction of pixel (u, v) = column term(u) + row term(v), padded to whole
+  // tiles by repeating the last column and row.
+  std::vector<double> col[3], row[3];
+  for (int k = 0; k < 3; ++k) {
+    col[k].resize(static_cast<std::size_t>(tiles_x) * kTile);
+    row[k].resize(static_cast<std::size_t>(tiles_y) * kTile);
+    for (int u = 0; u < tiles_x * kTile; ++u) col[k][u] = R(k, 0) * rays.ru[std::min(u, width - 1)];
+    for (int v = 0; v < tiles_y * kTile; ++v) {
+      row[k][v] = R(k, 1) * rays.rv[std::min(v, height - 1)] + R(k, 2);
+    }
+  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, tiles_y), [&](const tbb::blocked_range<int>& r) {
+    alignas(64) double dir[3][16];
+    alignas(64) double t_exact[16];
+    detail::ExactRayContext exact;
+    rtcInitIntersectContext(&exact.context);
+    exact.context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+    exact.origin_base = o;
+    exact.dir_x = dir[0];
+    exact.dir_y = dir[1];
+    exact.dir_z = dir[2];
+    exact.t_exact = t_exact;
+    exact.origin_local = origin_local.data();
+    alignas(64) RTCRayHit16 rh;
+    alignas(64) int valid[16];
+    float* ray_dir[3] = {rh.ray.dir_x, rh.ray.dir_y, rh.ray.dir_z};
+    for (int i = 0; i < 16; ++i) {
+      rh.ray.org_x[i] = static_cast<float>(o.x());
+      rh.ray.org_y[i] = static_cast<float>(o.y());
+      rh.ray.org_z[i] = static_cast<float>(o.z());
+      rh.ray.tnear[i] = 0.0f;
+      rh.ray.time[i] = 0.0f;
+      rh.ray.mask[i] = 0xFFFFFFFFu;
+      rh.ray.id[i] = static_cast<unsigned>(i);
+      rh.ray.flags[i] = 0;
+    }
+    for (int ty = r.begin(); ty != r.end(); ++ty) {
+      const int v0 = ty * kTile;
+      for (int tx = 0; tx < tiles_x; ++tx) {
+        const int u0 = tx * kTile;
+        const bool interior = u0 + kTile <= width && v0 + kTile <= height;
+        for (int i = 0; i < 16; ++i) {
+          valid[i] = (interior || (u0 + i % kTile < width && v0 + i / kTile < height)) ? -1 : 0;
+        }
+        for (int k = 0; k < 3; ++k) {
+          for (int j = 0; j < kTile; ++j) {
+            for (int c = 0; c < kTile; ++c) dir[k][j * kTile + c] = col[k][u0 + c] + row[k][v0 + j];
+          }
+          for (int i = 0; i < 16; ++i) ray_dir[k][i] = static_cast<float>(dir[k][i]);
+        }
+        for (int i = 0; i < 16; ++i) {
+          t_exact[i] = t_far;
+          rh.ray.tfar[i] = static_cast<float>(t_far);
+          rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
+        }
+        rtcIntersect16(valid, scene.scene, &exact.context, &rh);
+        for (int j = 0; j < kTile && v0 + j < height; ++j) {
+          double* out = depth + static_cast<std::size_t>(v0 + j) * width + u0;
+          for (int c = 0; c < kTile && u0 + c < width; ++c) {
+            const int i = j * kTile + c;
+            out[c] = rh.hit.geomID[i] != RTC_INVALID_GEOMETRY_ID ? t_exact[i] : kInf;
+          }
+        }
+      }
+    }
+  });
+}
+
+/// Pass 1 by brute force (the plain reference).
+void traceDepthReference(const Scene& scene, const Eigen::Isometry3d& T_base_cam,
+                         const PixelRays& rays, int width, int height, double t_far,
+                         double* depth) {
+  const Eigen::Matrix3d R = T_base_cam.linear();
+  const Eigen::Vector3d o = T_base_cam.translation();
+  for (int v = 0; v < height; ++v) {
+    for (int u = 0; u < width; ++u) {
+      const Eigen::Vector3d d = R.col(0) * rays.ru[u] + R.col(1) * rays.rv[v] + R.col(2);
+      const RayHit hit = scene.intersectReference(o, d, t_far);
+      depth[static_cast<std::size_t>(v) * width + u] = hit.hit ? hit.t : kInf;
+    }
+  }
+}
+
+/// Pass 2 for rows [v0, v1): noise, range limits and back-projection into camera-frame
+/// points. Every pixel depends only on the true depths and its own noise draws.
+void shadeRows(const DepthCameraModel& m, const PixelRays& rays, const double* depth,
+               std::uint64_t noise_key, int v0, int v1, kernels::PointsSoA& points) {
+  const int w = m.camera.width;
+  const int h = m.camera.height;
+  const DepthNoise& noise = m.noise;
+  const bool flying = m.noise_enabled && noise.kind == DepthNoiseKind::kTimeOfFlight &&
+                      noise.flying_pixel_probability > 0.0;
+  const bool quantise = m.noise_enabled && noise.kind == DepthNoiseKind::kStructuredLight &&
+                        noise.disparity_step_px > 0.0;
+  const double bf_steps =
+      noise.baseline_m * m.camera.fx / std::max(noise.disparity_step_px, 1e-300);
+  const double z_lo = m.camera.min_range_m;
+  const double z_hi = m.camera.max_range_m;
+  // 3×3 neighbourhood minimum and maximum of the valid true depths, computed separably:
+  // column extremes over three rows, then over three columns.
+  std::vector<double> col_min(flying ? w : 0), col_max(flying ? w : 0);
+  std::vector<double> nb_min(flying ? w : 0), nb_max(flying ? w : 0);
+  for (int v = v0; v < v1; ++v) {
+    const double* row = depth + static_cast<std::size_t>(v) * w;
+    if (flying) {
+      const double* up = depth + static_cast<std::size_t>(std::max(v - 1, 0)) * w;
+      const double* down = depth + static_cast<std::size_t>(std::min(v + 1, h - 1)) * w;
+      for (int u = 0; u < w; ++u) {
+        // No-hit pixels are +inf: neutral for the minimum, mapped to −inf for the maximum.
+        col_min[u] = std::min(std::min(up[u], row[u]), down[u]);
+        const double a = up[u] < kInf ? up[u] : -kInf;
+        const double b = row[u] < kInf ? row[u] : -kInf;
+        const double c = down[u] < kInf ? down[u] : -kInf;
+        col_max[u] = std::max(std::max(a, b), c);
+      }
+      for (int u = 0; u < w; ++u) {
+        const int ul = std::max(u - 1, 0);
+        const int ur = std::min(u + 1, w - 1);
+        nb_min[u] = std::min(std::min(col_min[ul], col_min[u]), col_min[ur]);
+        nb_max[u] = std::max(std::max(col_max[ul], col_max[u]), col_max[ur]);
+      }
+    }
+    const std::size_t row_start = static_cast<std::size_t>(v) * w;
+    for (int u = 0; u < w; ++u) {
+      const std::size_t p = row_start + u;
+      double z = row[u];
+      if (m.noise_enabled && z < kInf) {
+        detail::PixelRng rng(noise_key, p);
+        const double gaussian = rng.gaussian();
+        // The pixel's footprint straddles a depth edge and mixes both returns.
+        if (flying && nb_max[u] - nb_min[u] > noise.flying_pixel_min_jump_m &&
+            rng.uniform() < noise.flying_pixel_probability) {
+          z = nb_min[u] + rng.uniform() * (nb_max[u] - nb_min[u]);
+        }
+        z += noise.sigmaAt(z) * gaussian;
+        if (quantise && z > 1e-6) {  // (a depth near 0 is out of range anyway)
+          // Round the disparity (in steps) to the nearest step; positive, so truncation
+          // of x + 0.5 rounds.
+          const double steps = static_cast<double>(static_cast<std::int64_t>(bf_steps / z + 0.5));
+          z = steps > 0.0 ? bf_steps / steps : kInf;
+        }
+      }
+      const bool in_range = z >= z_lo && z <= z_hi;
+      points.x[p] = in_range ? static_cast<float>(rays.ru[u] * z) : kNaN;
+      points.y[p] = in_range ? static_cast<float>(rays.rv[v] * z) : kNaN;
+      points.z[p] = in_range ? static_cast<float>(z) : kNaN;
+    }
+  }
+}
+
+void prepareFrame(const DepthCameraModel& m, const Eigen::Isometry3d& T_base_cam, double stamp_s,
+                  kernels::Frame& out) {
+  out.stamp_s = stamp_s;
+  out.organised = true;
+  out.camera = m.camera;
+  out.T_base_cam = T_base_cam;
+  out.points.resize(static_cast<std::size_t>(m.camera.width) * m.camera.height);
+}
+
+}  // namespace
+
+void DepthCameraModel::validate() const {
+  const kernels::CameraModel& c = camera;
+  if (c.width <= 0 || c.height <= 0) {
+    throw makeError("DepthCameraModel '", name, "': image size must be positive, got ", c.width,
+                    "x", c.height);
+  }
+  if (!(c.fx > 0.0) || !(c.fy > 0.0) || !std::isfinite(c.fx) || !std::isfinite(c.fy)) {
+    throw makeError("DepthCameraModel '", name, "': focal lengths must be positive, got fx=", c.fx,
+                    " fy=", c.fy);
+  }
+  if (!std::isfinite(c.cx) || !std::isfinite(c.cy)) {
+    throw makeError("DepthCameraModel '", name, "': principal point not finite (", c.cx, ", ", c.cy,
+                    ")");
+  }
+  if (!(c.min_range_m >= 0.0) || !(c.max_range_m > c.min_range_m) ||
+      !std::isfinite(c.max_range_m)) {
+    throw makeError("DepthCameraModel '", name,
+                    "': need 0 <= min_range_m < max_range_m < inf, got ", c.min_range_m, " and ",
+                    c.max_range_m);
+  }
+  if (!(rate_hz > 0.0) || !std::isfinite(rate_hz)) {
+    throw makeError("DepthCameraModel '", name, "': rate_hz must be positive, got ", rate_hz);
+  }
+  const DepthNoise& n = noise;
+  if (!(n.sigma_c0_m >= 0.0) || !(n.sigma_c1 >= 0.0) || !(n.sigma_c2_per_m >= 0.0) ||
+      !std::isfinite(n.sigma_c0_m + n.sigma_c1 + n.sigma_c2_per_m)) {
+    throw makeError("DepthCameraModel '", name,
+                    "': sigma coefficients must be >= 0, got c0=", n.sigma_c0_m, " c1=", n.sigma_c1,
+                    " c2=", n.sigma_c2_per_m);
+  }
+  if (!(n.flying_pixel_probability >= 0.0 && n.flying_pixel_probability <= 1.0) ||
+      !(n.flying_pixel_min_jump_m > 0.0)) {
+    throw makeError("DepthCameraModel '", name,
+                    "': need flying_pixel_probability in [0, 1] and flying_pixel_min_jump_m > 0, "
+                    "got ",
+                    n.flying_pixel_probability, " and ", n.flying_pixel_min_jump_m);
+  }
+  if (!(n.disparity_step_px >= 0.0) || (n.disparity_step_px > 0.0 && !(n.baseline_m > 0.0))) {
+    throw makeError("DepthCameraModel '", name,
+                    "': need disparity_step_px >= 0 and baseline_m > 0 when quantising, got ",
+                    n.disparity_step_px, " and ", n.baseline_m);
+  }
+}
+
+void DepthCameraModel::renderDepth(const Scene& scene, const Eigen::Isometry3d& T_base_cam,
+                                   double stamp_s, std::uint64_t frame_index,
+                                   kernels::Frame& out) const {
+  validate();
+  checkPose(T_base_cam, "DepthCameraModel::renderDepth");
+  const int w = camera.width;
+  const int h = camera.height;
+  const PixelRays rays(camera);
+  // Every entry is written by pass 1; no need to zero it first.
+  const std::unique_ptr<double[]> depth(new double[static_cast<std::size_t>(w) * h]);
+  traceDepthEmbree(scene.impl(), T_base_cam, rays, w, h, traceLimit(*this), depth.get());
+  prepareFrame(*this, T_base_cam, stamp_s, out);
+  const std::uint64_t key = detail::frameNoiseKey(seed, frame_index);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
+    shadeRows(*this, rays, depth.get(), key, r.begin(), r.end(), out.points);
+  });
+}
+
+void DepthCameraModel::renderDepthReference(const Scene& scene, const Eigen::Isometry3d& T_base_cam,
+                                            double stamp_s, std::uint64_t frame_index,
+                                            kernels::Frame& out) const {
+  validate();
+  checkPose(T_base_cam, "DepthCameraModel::renderDepthReference");
+  const int w = camera.width;
+  const int h = camera.height;
+  const PixelRays rays(camera);
+  // Every entry is written by pass 1; no need to zero it first.
+  const std::unique_ptr<double[]> depth(new double[static_cast<std::size_t>(w) * h]);
+  traceDepthReference(scene, T_base_cam, rays, w, h, traceLimit(*this), depth.get());
+  prepareFrame(*this, T_base_cam, stamp_s, out);
+  shadeRows(*this, rays, depth.get(), detail::frameNoiseKey(seed, frame_index), 0, h, out.points);
+}
+
+DepthCameraModel kinectV2(std::uint64_t seed) {
+  DepthCameraModel m;
+  m.name = "Kinect V2";
+  m.camera = {512, 424, 365.0, 365.0, 255.5, 211.5, 0.5, 4.5};
+  m.rate_hz = 15.0;
+  m.noise.kind = DepthNoiseKind::kTimeOfFlight;
+  m.noise.sigma_c0_m = 0.5e-3;
+  m.noise.sigma_c1 = 0.75e-3;
+  m.noise.sigma_c2_per_m = 0.25e-3;
+  m.noise.flying_pixel_min_jump_m = 0.05;
+  m.noise.flying_pixel_probability = 0.3;
+  m.seed = seed;
+  return m;
+}
+
+DepthCameraModel kinectV1(std::uint64_t seed) {
+  DepthCameraModel m;
+  m.name = "Kinect V1";
+  m.camera = {640, 480, 525.0, 525.0, 319.5, 239.5, 0.8, 4.0};
+  m.rate_hz = 15.0;
+  m.noise.kind = DepthNoiseKind::kStructuredLight;
+  m.noise.sigma_c2_per_m = 1.5e-3;
+  m.noise.baseline_m = 0.075;
+  m.noise.disparity_step_px = 0.125;
+  m.seed = seed;
+  return m;
+}
+
+DepthCameraModel intelF200(std::uint64_t seed) {
+  DepthCameraModel m;
+  m.name = "Intel F200";
+  m.camera = {640, 480, 475.0, 475.0, 319.5, 239.5, 0.2, 1.2};
+  m.rate_hz = 30.0;
+  m.noise.kind = DepthNoiseKind::kStructuredLight;
+  m.noise.sigma_c2_per_m = 4.0e-3;
+  m.noise.disparity_step_px = 0.0;
+  m.seed = seed;
+  return m;
+}
+
+Eigen::Isometry3d lookAt(const Eigen::Vector3d& eye_base, const Eigen::Vector3d& target_base,
+                         const Eigen::Vector3d& up_base) {
+  const Eigen::Vector3d forward = target_base - eye_base;
+  if (!eye_base.allFinite() || !target_base.allFinite() || !up_base.allFinite() ||
+      !(forward.norm() > 0.0)) {
+    throw makeError("lookAt: eye (", eye_base.transpose(), ") and target (",
+                    target_base.transpose(), ") must be finite and distinct");
+  }
+  const Eigen::Vector3d z = forward.normalized();
+  const Eigen::Vector3d right = z.cross(up_base);
+  if (!(right.norm() > 1e-9 * up_base.norm())) {
+    throw makeError("lookAt: view direction (", z.transpose(), ") is parallel to up (",
+                    up_base.transpose(), ")");
+  }
+  const Eigen::Vector3d x = right.normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear().col(0) = x;
+  T.linear().col(1) = y;
+  T.linear().col(2) = z;
+  T.translation() = eye_base;
+  return T;
+}
+
+}  // namespace dangermap::hw::sim
