@@ -30,8 +30,8 @@ void PreprocessConfig::validate() const {
     throw makeError("PreprocessConfig: crop radius must be finite, got ", crop.radius_m);
   }
   if (crop.use_box && !(crop.box_min.array() <= crop.box_max.array()).all()) {
-    throw makeError("PreprocessConfig: crop box min [", crop.box_min.transpose(),
-                    "] exceeds max [", crop.box_max.transpose(), "]");
+    throw makeError("PreprocessConfig: crop box min [", crop.box_min.transpose(), "] exceeds max [",
+                    crop.box_max.transpose(), "]");
   }
   if (!(crop.min_range_m >= 0.0f && crop.min_range_m <= crop.max_range_m)) {
     throw makeError("PreprocessConfig: need 0 <= min_range_m <= max_range_m, got ",
@@ -57,7 +57,8 @@ void PreprocessConfig::validate() const {
 void IntegratorConfig::validate() const {
   map.validate();
   preprocess.validate();
-  if (num_threads < 0) throw makeError("IntegratorConfig: num_threads must be >= 0, got ", num_threads);
+  if (num_threads < 0)
+    throw makeError("IntegratorConfig: num_threads must be >= 0, got ", num_threads);
   if (max_cameras < 1 || max_cameras > 32) {
     throw makeError("IntegratorConfig: max_cameras must be in [1, 32], got ", max_cameras);
   }
@@ -87,10 +88,14 @@ OutlierStage parseOutlierStage(const std::string& name) {
 
 const char* toString(FreeSpaceBackend b) {
   switch (b) {
-    case FreeSpaceBackend::kAuto: return "auto";
-    case FreeSpaceBackend::kDda: return "dda";
-    case FreeSpaceBackend::kEmbree: return "embree";
-    case FreeSpaceBackend::kProjective: return "projective";
+    case FreeSpaceBackend::kAuto:
+      return "auto";
+    case FreeSpaceBackend::kDda:
+      return "dda";
+    case FreeSpaceBackend::kEmbree:
+      return "embree";
+    case FreeSpaceBackend::kProjective:
+      return "projective";
   }
   return "?";
 }
@@ -99,9 +104,12 @@ const char* toString(RayMode m) { return m == RayMode::kExact ? "exact" : "discr
 
 const char* toString(OutlierStage s) {
   switch (s) {
-    case OutlierStage::kOff: return "off";
-    case OutlierStage::kBeforeDownsample: return "before_downsample";
-    case OutlierStage::kAfterDownsample: return "after_downsample";
+    case OutlierStage::kOff:
+      return "off";
+    case OutlierStage::kBeforeDownsample:
+      return "before_downsample";
+    case OutlierStage::kAfterDownsample:
+      return "after_downsample";
   }
   return "?";
 }

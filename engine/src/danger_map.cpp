@@ -63,8 +63,7 @@ std::vector<VoxelKey> DangerMap::drainChangedKeys() {
   return out;
 }
 
-void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c,
-                               double stamp_s) {
+void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c, double stamp_s) {
   const bool was = b.isCosted(i);
   const bool now = c > 0.0f;
   b.cost[i] = now ? c : 0.0f;
@@ -78,7 +77,8 @@ void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c,
 }
 
 void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
-  if (!(c >= 0.0f && c <= 1.0f)) throw makeError("DangerMap::setCost: cost must be in [0, 1], got ", c);
+  if (!(c >= 0.0f && c <= 1.0f))
+    throw makeError("DangerMap::setCost: cost must be in [0, 1], got ", c);
   if (c > 0.0f && workspace_.valid() && !workspace_.contains(k)) {
     throw makeError("DangerMap::setCost: voxel (", k.x, ", ", k.y, ", ", k.z,
                     ") lies outside the workspace");
@@ -156,7 +156,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   camera_stamp_s_[cam] = std::max(camera_stamp_s_[cam], u.stamp_s);
   latest_stamp_s_ = std::max(latest_stamp_s_, u.stamp_s);
   const std::size_t costed_after = costedCount();
-  stats.held = config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
+  stats.held =
+      config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
   if (stats.removed > 0) grid_.removeEmptyBlocks();
   return stats;
 }
@@ -183,8 +184,8 @@ void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {
       scratch_index_.push_back(i);
     }
   }
-  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), scratch_cost_.size(),
-                      config_.alpha, config_.cost_floor);
+  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), scratch_cost_.size(), config_.alpha,
+                      config_.cost_floor);
   for (std::size_t j = 0; j < scratch_cost_.size(); ++j) {
     VoxelBlock& b = *scratch_block_[j];
     const int i = scratch_index_[j];

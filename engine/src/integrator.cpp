@@ -16,6 +16,7 @@
 #include "dangermap/kernels/ray_traversal.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
 #include "dangermap/kernels/voxel_downsample.hpp"
+#include "dangermap/kernels/workspace_cells.hpp"
 
 namespace dangermap::engine {
 
@@ -69,11 +70,16 @@ inline float segmentEntry(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
 
 const char* toString(FrameStatus s) {
   switch (s) {
-    case FrameStatus::kIntegrated: return "integrated";
-    case FrameStatus::kEmpty: return "empty";
-    case FrameStatus::kOutOfOrder: return "out_of_order";
-    case FrameStatus::kBadCamera: return "bad_camera";
-    case FrameStatus::kBadStamp: return "bad_stamp";
+    case FrameStatus::kIntegrated:
+      return "integrated";
+    case FrameStatus::kEmpty:
+      return "empty";
+    case FrameStatus::kOutOfOrder:
+      return "out_of_order";
+    case FrameStatus::kBadCamera:
+      return "bad_camera";
+    case FrameStatus::kBadStamp:
+      return "bad_stamp";
   }
   return "?";
 }
@@ -84,14 +90,25 @@ struct Integrator::Scratch {
   std::vector<std::uint32_t> all_pixel, inside_pixel, pass_pixel;
   std::vector<std::uint8_t> mask;
   std::vector<std::int32_t> kx, ky, kz;
-  PointsSoA ray_end;                      // ends of all rays this frame
-  std::vector<std::uint32_t> ray_pixel;   // pixel of each ray (organised, exact mode)
-  std::vector<std::uint32_t> occ_stamp;   // per workspace cell
-  std::vector<std::uint32_t> hit_stamp;   // per workspace cell
+  PointsSoA ray_end;                     // ends of all rays this frame
+  std::vector<std::uint32_t> ray_pixel;  // pixel of each ray (organised, exact mode)
+  std::vector<std::uint32_t> occ_stamp;  // per workspace cell
+  std::vector<std::uint32_t> hit_stamp;  // per workspace cell
   std::uint32_t generation = 0;
   tbb::enumerable_thread_specific<std::vector<std::uint32_t>> local_hits;
   tbb::enumerable_thread_specific<std::vector<VoxelKey>> local_keys;
-  std::vector<float> px_x, px_y, px_z;    // projective: ray end per pixel, NaN = none
+  std::vector<float> px_x, px_y, px_z;  // projective: ray end per pixel, NaN = none
+  // Fused voxelisation (downsample at the map resolution, centroid outlier test).
+  std::vector<std::uint32_t> slot;  // per workspace cell: index into voxels
+  std::vector<VoxelKey> voxels;     // unique workspace voxels of the frame
+  std::vector<float> sum_x, sum_y, sum_z;
+  std::vector<std::uint32_t> count;
+  std::vector<float> mean_dist;
+  std::vector<std::uint8_t> keep;
+  std::vector<std::uint64_t> far_keys;  // open-addressing set of pass voxels off the cube
+  std::vector<std::uint32_t> far_stamp;
+  std::vector<VoxelKey> pass_voxels;
+  std::vector<std::uint32_t> slot_of_point;
   kernels::VoxelBoxScene boxes;
   std::vector<VoxelKey> box_keys;
   std::vector<kernels::Segment> segments;
@@ -140,6 +157,275 @@ FrameStatus Integrator::check(const kernels::Frame& f, const std::array<double, 
   return FrameStatus::kIntegrated;
 }
 
+namespace {
+
+// floor(v) for |v| < 2^31 without a libm call (vectorisable); equals std::floor exactly.
+inline std::int32_t fastFloor(double v) {
+  const auto i = static_cast<std::int32_t>(v);
+  return i - (v < static_cast<double>(i) ? 1 : 0);
+}
+
+inline std::uint64_t packKey(const VoxelKey& k) {
+  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.x) & 0x1FFFFF) << 42) |
+         (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.y) & 0x1FFFFF) << 21) |
+         (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.z) & 0x1FFFFF));
+}
+
+}  // namespace
+
+// One pass over the frame's base-frame points (s.all): workspace points give unique voxels
+// (with their centroids), the others pass-through voxels or rays; then the centroid outlier
+// test, the occupied keys and the ray list. See PreprocessConfig for the semantics.
+void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const WorkspaceIndex& ws,
+                   std::uint32_t gen, double inv_res, double res, FrameStats& st, FrameUpdate& u) {
+  const auto& pre = cfg.preprocess;
+  const bool exact = cfg.ray_mode == RayMode::kExact;
+  const bool centroids = pre.downsample;
+  const bool crop_sphere = pre.crop.radius_m > 0.0f;
+  const float r2 = pre.crop.radius_m * pre.crop.radius_m;
+  const Eigen::Vector3f c = pre.crop.center_base;
+  const VoxelKey lo = ws.minKey();
+  const auto nx = static_cast<std::uint32_t>(ws.nx()), ny = static_cast<std::uint32_t>(ws.ny()),
+             nz = static_cast<std::uint32_t>(ws.nz());
+  s.voxels.clear();
+  s.sum_x.clear();
+  s.sum_y.clear();
+  s.sum_z.clear();
+  s.count.clear();
+  s.pass.clear();
+  s.inside.clear();
+  s.pass_voxels.clear();
+  if (s.far_keys.empty()) {
+    s.far_keys.assign(1u << 16, 0);
+    s.far_stamp.assign(1u << 16, 0);
+  }
+  std::size_t far_used = 0;
+  const std::size_t n = s.all.size();
+  const float* X = s.all.x.data();
+  const float* Y = s.all.y.data();
+  const float* Z = s.all.z.data();
+
+  auto passVoxel = [&](const VoxelKey& k) {
+    // Deduplicate pass-through voxels: through the cube's stamps, else an open-addressing set.
+    if (ws.contains(k)) {
+      auto& stamp = s.hit_stamp[ws.index(k)];
+      if (stamp == gen) return;
+      stamp = gen;
+      s.pass_voxels.push_back(k);
+      return;
+    }
+    if ((far_used + 1) * 2 > s.far_keys.size()) {  // grow: rehash what this frame holds
+      std::vector<std::uint64_t> keys(s.far_keys.size() * 2, 0);
+      std::vector<std::uint32_t> stamps(keys.size(), 0);
+      const std::size_t mask = keys.size() - 1;
+      for (std::size_t i = 0; i < s.far_keys.size(); ++i) {
+        if (s.far_stamp[i] != gen) continue;
+        std::size_t h = (s.far_keys[i] * 0x9E3779B97F4A7C15ull) >> 20 & mask;
+        while (stamps[h] == gen) h = (h + 1) & mask;
+        keys[h] = s.far_keys[i];
+        stamps[h] = gen;
+      }
+      s.far_keys.swap(keys);
+      s.far_stamp.swap(stamps);
+    }
+    const std::uint64_t key = packKey(k);
+    const std::size_t mask = s.far_keys.size() - 1;
+    std::size_t h = (key * 0x9E3779B97F4A7C15ull) >> 20 & mask;
+    while (s.far_stamp[h] == gen) {
+      if (s.far_keys[h] == key) return;
+      h = (h + 1) & mask;
+    }
+    s.far_stamp[h] = gen;
+    s.far_keys[h] = key;
+    ++far_used;
+    s.pass_voxels.push_back(k);
+  };
+
+  // Pass 1 (SIMD kernel): the workspace cell of every point, kNoCell when cropped.
+  constexpr std::uint32_t kNotInside = kernels::kNoCell;
+  s.slot_of_point.resize(n);
+  std::uint32_t* lin = s.slot_of_point.data();
+  kernels::WorkspaceCellParams wp;
+  for (int a = 0; a < 3; ++a) {
+    wp.center[a] = c[a];
+    wp.box_min[a] = pre.crop.box_min[a];
+    wp.box_max[a] = pre.crop.box_max[a];
+  }
+  wp.radius2 = crop_sphere ? r2 : 0.0f;
+  wp.use_box = pre.crop.use_box;
+  wp.inv_resolution = inv_res;
+  wp.lo[0] = lo.x;
+  wp.lo[1] = lo.y;
+  wp.lo[2] = lo.z;
+  wp.n[0] = nx;
+  wp.n[1] = ny;
+  wp.n[2] = nz;
+  kernels::workspaceCells(X, Y, Z, n, wp, lin);
+
+  // Pass 2: unique voxels (and centroid sums) through the cells' stamps. Neighbouring pixels
+  // mostly share a voxel, so the previous one is remembered.
+  std::uint32_t last_cell = kNotInside, last_slot = 0;
+  VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t cell = lin[i];
+    if (cell != kNotInside) {
+      std::uint32_t j = last_slot;
+      if (cell != last_cell) {
+        if (s.occ_stamp[cell] != gen) {
+          s.occ_stamp[cell] = gen;
+          j = static_cast<std::uint32_t>(s.voxels.size());
+          s.slot[cell] = j;
+          s.voxels.push_back(ws.key(cell));
+          if (centroids) {
+            s.sum_x.push_back(0.0f);
+            s.sum_y.push_back(0.0f);
+            s.sum_z.push_back(0.0f);
+            s.count.push_back(0);
+          }
+        } else {
+          j = s.slot[cell];
+        }
+        last_cell = cell;
+        last_slot = j;
+      }
+      if (centroids) {
+        s.sum_x[j] += X[i];
+        s.sum_y[j] += Y[i];
+        s.sum_z[j] += Z[i];
+        ++s.count[j];
+      } else if (exact) {
+        s.inside.push_back(X[i], Y[i], Z[i]);
+      }
+      continue;
+    }
+    ++st.cropped;
+    if (!pre.cropped_points_clear_space) continue;
+    if (exact) {
+      s.pass.push_back(X[i], Y[i], Z[i]);
+      continue;
+    }
+    const VoxelKey k{fastFloor(inv_res * static_cast<double>(X[i])),
+                     fastFloor(inv_res * static_cast<double>(Y[i])),
+                     fastFloor(inv_res * static_cast<double>(Z[i]))};
+    if (k == last_pass) continue;
+    last_pass = k;
+    passVoxel(k);
+  }
+
+  // Outlier test on the leaf centroids: PCL's statistic (mean distance to the k nearest,
+  // threshold mean + m·σ), with neighbours searched within kMaxShell voxels; a voxel with
+  // fewer neighbours there counts the missing ones at that radius.
+  const std::size_t nv = s.voxels.size();
+  s.keep.assign(nv, 1);
+  if (centroids && pre.outlier_stage == OutlierStage::kAfterDownsample && nv > 0) {
+    for (std::size_t j = 0; j < nv; ++j) {
+      const float inv = 1.0f / static_cast<float>(s.count[j]);
+      s.sum_x[j] *= inv;
+      s.sum_y[j] *= inv;
+      s.sum_z[j] *= inv;
+    }
+    constexpr int kMaxShell = 3;
+    const int k_nn = pre.outliers.mean_k;
+    s.mean_dist.assign(nv, 0.0f);
+    std::vector<float> d2;
+    d2.reserve(344);
+    for (std::size_t j = 0; j < nv; ++j) {
+      const VoxelKey v = s.voxels[j];
+      const float px = s.sum_x[j], py = s.sum_y[j], pz = s.sum_z[j];
+      int shell = 1;
+      float kth = 0.0f;
+      while (true) {
+        d2.clear();
+        for (int dz = -shell; dz <= shell; ++dz) {
+          for (int dy = -shell; dy <= shell; ++dy) {
+            for (int dx = -shell; dx <= shell; ++dx) {
+              if (!dx && !dy && !dz) continue;
+              const VoxelKey q{v.x + dx, v.y + dy, v.z + dz};
+              if (!ws.contains(q)) continue;
+              const std::size_t idx = ws.index(q);
+              if (s.occ_stamp[idx] != gen) continue;
+              const std::uint32_t m = s.slot[idx];
+              const float ex = s.sum_x[m] - px, ey = s.sum_y[m] - py, ez = s.sum_z[m] - pz;
+              d2.push_back(ex * ex + ey * ey + ez * ez);
+            }
+          }
+        }
+        // Every centroid outside the searched block lies at least this far from p.
+        const float margin = static_cast<float>(
+            std::min({px - v.x * res, (v.x + 1) * res - px, py - v.y * res, (v.y + 1) * res - py,
+                      pz - v.z * res, (v.z + 1) * res - pz}));
+        const float certified = static_cast<float>(shell * res) + std::max(0.0f, margin);
+        if (static_cast<int>(d2.size()) >= k_nn) {
+          std::nth_element(d2.begin(), d2.begin() + (k_nn - 1), d2.end());
+          kth = d2[k_nn - 1];
+          if (kth <= certified * certified || shell == kMaxShell) break;
+        } else if (shell == kMaxShell) {
+          break;
+        }
+        ++shell;
+      }
+      const float cap = static_cast<float>(kMaxShell * res);
+      std::sort(d2.begin(), d2.end());
+      double sum = 0.0;
+      for (int q = 0; q < k_nn; ++q) {
+        sum += q < static_cast<int>(d2.size()) ? std::min(std::sqrt(d2[q]), cap) : cap;
+      }
+      s.mean_dist[j] = static_cast<float>(sum / k_nn);
+    }
+    double sum = 0.0, sq = 0.0;
+    for (const float d : s.mean_dist) {
+      sum += d;
+      sq += double(d) * d;
+    }
+    const double mean = sum / nv;
+    const double var = nv > 1 ? (sq - sum * sum / nv) / (nv - 1) : 0.0;
+    const double threshold = mean + pre.outliers.stddev_mul * std::sqrt(std::max(0.0, var));
+    for (std::size_t j = 0; j < nv; ++j) {
+      if (s.mean_dist[j] > threshold) {
+        s.keep[j] = 0;
+        ++st.outliers;
+        s.occ_stamp[ws.index(s.voxels[j])] = 0;  // not occupied after all
+      }
+    }
+  } else if (centroids) {
+    for (std::size_t j = 0; j < nv; ++j) {
+      const float inv = 1.0f / static_cast<float>(s.count[j]);
+      s.sum_x[j] *= inv;
+      s.sum_y[j] *= inv;
+      s.sum_z[j] *= inv;
+    }
+  }
+
+  // Occupied keys and rays.
+  u.occupied.reserve(nv);
+  for (std::size_t j = 0; j < nv; ++j) {
+    if (!s.keep[j]) continue;
+    u.occupied.push_back(s.voxels[j]);
+    if (exact && !centroids) continue;  // one ray per point below
+    if (exact) {
+      s.ray_end.push_back(s.sum_x[j], s.sum_y[j], s.sum_z[j]);
+    } else {
+      const Eigen::Vector3f e = kernels::keyToPoint(s.voxels[j], res).cast<float>();
+      s.ray_end.push_back(e.x(), e.y(), e.z());
+    }
+  }
+  if (exact && !centroids) {
+    s.ray_end.x.insert(s.ray_end.x.end(), s.inside.x.begin(), s.inside.x.end());
+    s.ray_end.y.insert(s.ray_end.y.end(), s.inside.y.begin(), s.inside.y.end());
+    s.ray_end.z.insert(s.ray_end.z.end(), s.inside.z.begin(), s.inside.z.end());
+  }
+  if (exact) {
+    s.ray_end.x.insert(s.ray_end.x.end(), s.pass.x.begin(), s.pass.x.end());
+    s.ray_end.y.insert(s.ray_end.y.end(), s.pass.y.begin(), s.pass.y.end());
+    s.ray_end.z.insert(s.ray_end.z.end(), s.pass.z.begin(), s.pass.z.end());
+  } else {
+    for (const auto& k : s.pass_voxels) {
+      const Eigen::Vector3f e = kernels::keyToPoint(k, res).cast<float>();
+      s.ray_end.push_back(e.x(), e.y(), e.z());
+    }
+  }
+}
+
 FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate& u) const {
   FrameStats st;
   st.camera_id = f.camera_id;
@@ -156,11 +442,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   const Eigen::Vector3f origin = T.translation();
 
   // Choose the backend now: projective needs one ray per pixel.
-  const bool per_pixel = f.organised && f.camera.fx > 0.0 && f.camera.width > 0 &&
-                         static_cast<std::size_t>(f.camera.width) * f.camera.height ==
-                             f.points.size() &&
-                         config_.ray_mode == RayMode::kExact && !pre.downsample &&
-                         pre.outlier_stage != OutlierStage::kAfterDownsample && ws.valid();
+  const bool per_pixel =
+      f.organised && f.camera.fx > 0.0 && f.camera.width > 0 &&
+      static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size() &&
+      config_.ray_mode == RayMode::kExact && !pre.downsample &&
+      pre.outlier_stage != OutlierStage::kAfterDownsample && ws.valid();
   FreeSpaceBackend backend = config_.backend;
   if (backend == FreeSpaceBackend::kAuto) {
     backend = per_pixel ? FreeSpaceBackend::kProjective : FreeSpaceBackend::kDda;
@@ -181,140 +467,152 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   st.non_finite = cs.non_finite;
   st.out_of_range = cs.out_of_range;
 
-  // 2. Split into workspace points (endpoints) and pass-through points (free space only).
-  s.inside.clear();
-  s.pass.clear();
-  s.inside_pixel.clear();
-  s.pass_pixel.clear();
-  const bool crop_sphere = pre.crop.radius_m > 0.0f;
-  const float r2 = pre.crop.radius_m * pre.crop.radius_m;
-  const Eigen::Vector3f c = pre.crop.center_base;
-  for (std::size_t i = 0; i < s.all.size(); ++i) {
-    const float x = s.all.x[i], y = s.all.y[i], z = s.all.z[i];
-    bool in = true;
-    if (crop_sphere) {
-      const float dx = x - c.x(), dy = y - c.y(), dz = z - c.z();
-      in = dx * dx + dy * dy + dz * dz <= r2;
-    }
-    if (in && pre.crop.use_box) {
-      in = x >= pre.crop.box_min.x() && x <= pre.crop.box_max.x() && y >= pre.crop.box_min.y() &&
-           y <= pre.crop.box_max.y() && z >= pre.crop.box_min.z() && z <= pre.crop.box_max.z();
-    }
-    if (in) {
-      s.inside.push_back(x, y, z);
-      if (track_pixels) s.inside_pixel.push_back(s.all_pixel[i]);
-    } else {
-      ++st.cropped;
-      if (pre.cropped_points_clear_space) {
-        s.pass.push_back(x, y, z);
-        if (track_pixels) s.pass_pixel.push_back(s.all_pixel[i]);
-      }
-    }
-  }
-
-  // 3. Outlier removal and downsampling of the workspace points (paper III-D).
-  if (pre.outlier_stage == OutlierStage::kBeforeDownsample) {
-    st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
-    kernels::applyMask(s.inside, s.mask, s.tmp);
-    if (track_pixels) {
-      std::size_t k = 0;
-      for (std::size_t i = 0; i < s.mask.size(); ++i) {
-        if (s.mask[i]) s.inside_pixel[k++] = s.inside_pixel[i];
-      }
-      s.inside_pixel.resize(k);
-    }
-    std::swap(s.inside, s.tmp);
-  }
-  if (pre.downsample) {
-    kernels::voxelDownsample(s.inside, {pre.downsample_leaf_m, 0}, s.tmp);
-    std::swap(s.inside, s.tmp);
-  }
-  if (pre.outlier_stage == OutlierStage::kAfterDownsample) {
-    st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
-    kernels::applyMask(s.inside, s.mask, s.tmp);
-    std::swap(s.inside, s.tmp);
-  }
-
-  // 4. Ray ends and occupied keys. Discretized mode casts to unique voxel centres.
   const double res = config_.map.resolution_m;
   const double inv_res = 1.0 / res;
   const double max_range = config_.max_range_m;
-  s.ray_end.clear();
-  s.ray_pixel.clear();
   if (ws.valid() && s.occ_stamp.size() != ws.cellCount()) {
     s.occ_stamp.assign(ws.cellCount(), 0);
     s.hit_stamp.assign(ws.cellCount(), 0);
+    s.slot.assign(ws.cellCount(), 0);
     s.generation = 0;
   }
-  if (++s.generation == 0) {  // wrapped: clear the stamps once every 2^32 frames
+  s.generation += 2;       // gen for endpoints, gen + 1 for ray hits
+  if (s.generation < 2) {  // wrapped: clear the stamps once every 2^31 frames
     std::fill(s.occ_stamp.begin(), s.occ_stamp.end(), 0);
     std::fill(s.hit_stamp.begin(), s.hit_stamp.end(), 0);
-    s.generation = 1;
+    s.generation = 2;
   }
   const std::uint32_t gen = s.generation;
+  s.ray_end.clear();
+  s.ray_pixel.clear();
 
-  auto addRay = [&](const Eigen::Vector3f& e, bool endpoint, std::uint32_t pixel) {
-    Eigen::Vector3f end = e;
-    if (max_range >= 0.0 && (e - origin).norm() > max_range) {
-      // OctoMap maxrange: cut the ray, no endpoint.
-      end = origin + (e - origin).normalized() * static_cast<float>(max_range);
-      endpoint = false;
-    }
-    s.ray_end.push_back(end.x(), end.y(), end.z());
-    if (track_pixels) s.ray_pixel.push_back(pixel);
-    if (!endpoint) return;
-    const VoxelKey k = kernels::pointToKey(end.cast<double>(), inv_res);
-    if (ws.valid()) {
-      if (!ws.contains(k)) return;  // numerically on the crop boundary
-      auto& stamp = s.occ_stamp[ws.index(k)];
-      if (stamp == gen) return;
-      stamp = gen;
-    }
-    u.occupied.push_back(k);
-  };
-
-  auto uniqueKeys = [&](const PointsSoA& pts, std::vector<VoxelKey>& keys) {
-    kernels::computeKeys(pts, inv_res, s.kx, s.ky, s.kz);
-    keys.clear();
-    keys.reserve(pts.size());
-    for (std::size_t i = 0; i < pts.size(); ++i) keys.push_back({s.kx[i], s.ky[i], s.kz[i]});
-    std::sort(keys.begin(), keys.end());
-    keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  };
-
-  if (config_.ray_mode == RayMode::kExact) {
-    for (std::size_t i = 0; i < s.inside.size(); ++i) {
-      addRay(s.inside.point(i), true, track_pixels ? s.inside_pixel[i] : kNoPixel);
-    }
-    for (std::size_t i = 0; i < s.pass.size(); ++i) {
-      addRay(s.pass.point(i), false, track_pixels ? s.pass_pixel[i] : kNoPixel);
-    }
+  // The fused path: one pass classifies, keys and deduplicates (and, when downsampling at the
+  // map resolution, accumulates leaf centroids) through the workspace's direct-mapped cells.
+  const bool fused =
+      ws.valid() && !track_pixels && max_range < 0.0 &&
+      pre.outlier_stage != OutlierStage::kBeforeDownsample &&
+      (!pre.downsample || std::abs(pre.downsample_leaf_m - config_.map.resolution_m) < 1e-9);
+  if (fused) {
+    fusedVoxelize(config_, s, ws, gen, inv_res, res, st, u);
   } else {
-    std::vector<VoxelKey>& keys = s.local_keys.local();
-    // Endpoint voxels: deduplicated through the workspace stamps when there is one.
-    if (ws.valid()) {
-      kernels::computeKeys(s.inside, inv_res, s.kx, s.ky, s.kz);
-      keys.clear();
-      for (std::size_t i = 0; i < s.inside.size(); ++i) {
-        const VoxelKey k{s.kx[i], s.ky[i], s.kz[i]};
-        if (!ws.contains(k)) continue;
-        auto& stamp = s.hit_stamp[ws.index(k)];
-        if (stamp == gen) continue;
+    // 2. Split into workspace points (endpoints) and pass-through points (free space only).
+    s.inside.clear();
+    s.pass.clear();
+    s.inside_pixel.clear();
+    s.pass_pixel.clear();
+    const bool crop_sphere = pre.crop.radius_m > 0.0f;
+    const float r2 = pre.crop.radius_m * pre.crop.radius_m;
+    const Eigen::Vector3f c = pre.crop.center_base;
+    for (std::size_t i = 0; i < s.all.size(); ++i) {
+      const float x = s.all.x[i], y = s.all.y[i], z = s.all.z[i];
+      bool in = true;
+      if (crop_sphere) {
+        const float dx = x - c.x(), dy = y - c.y(), dz = z - c.z();
+        in = dx * dx + dy * dy + dz * dz <= r2;
+      }
+      if (in && pre.crop.use_box) {
+        in = x >= pre.crop.box_min.x() && x <= pre.crop.box_max.x() && y >= pre.crop.box_min.y() &&
+             y <= pre.crop.box_max.y() && z >= pre.crop.box_min.z() && z <= pre.crop.box_max.z();
+      }
+      if (in) {
+        s.inside.push_back(x, y, z);
+        if (track_pixels) s.inside_pixel.push_back(s.all_pixel[i]);
+      } else {
+        ++st.cropped;
+        if (pre.cropped_points_clear_space) {
+          s.pass.push_back(x, y, z);
+          if (track_pixels) s.pass_pixel.push_back(s.all_pixel[i]);
+        }
+      }
+    }
+
+    // 3. Outlier removal and downsampling of the workspace points (paper III-D).
+    if (pre.outlier_stage == OutlierStage::kBeforeDownsample) {
+      st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
+      kernels::applyMask(s.inside, s.mask, s.tmp);
+      if (track_pixels) {
+        std::size_t k = 0;
+        for (std::size_t i = 0; i < s.mask.size(); ++i) {
+          if (s.mask[i]) s.inside_pixel[k++] = s.inside_pixel[i];
+        }
+        s.inside_pixel.resize(k);
+      }
+      std::swap(s.inside, s.tmp);
+    }
+    if (pre.downsample) {
+      kernels::voxelDownsample(s.inside, {pre.downsample_leaf_m, 0}, s.tmp);
+      std::swap(s.inside, s.tmp);
+    }
+    if (pre.outlier_stage == OutlierStage::kAfterDownsample) {
+      st.outliers = kernels::statisticalOutlierMask(s.inside, pre.outliers, s.mask);
+      kernels::applyMask(s.inside, s.mask, s.tmp);
+      std::swap(s.inside, s.tmp);
+    }
+
+    // 4. Ray ends and occupied keys. Discretized mode casts to unique voxel centres.
+
+    auto addRay = [&](const Eigen::Vector3f& e, bool endpoint, std::uint32_t pixel) {
+      Eigen::Vector3f end = e;
+      if (max_range >= 0.0 && (e - origin).norm() > max_range) {
+        // OctoMap maxrange: cut the ray, no endpoint.
+        end = origin + (e - origin).normalized() * static_cast<float>(max_range);
+        endpoint = false;
+      }
+      s.ray_end.push_back(end.x(), end.y(), end.z());
+      if (track_pixels) s.ray_pixel.push_back(pixel);
+      if (!endpoint) return;
+      const VoxelKey k = kernels::pointToKey(end.cast<double>(), inv_res);
+      if (ws.valid()) {
+        if (!ws.contains(k)) return;  // numerically on the crop boundary
+        auto& stamp = s.occ_stamp[ws.index(k)];
+        if (stamp == gen) return;
         stamp = gen;
-        keys.push_back(k);
+      }
+      u.occupied.push_back(k);
+    };
+
+    auto uniqueKeys = [&](const PointsSoA& pts, std::vector<VoxelKey>& keys) {
+      kernels::computeKeys(pts, inv_res, s.kx, s.ky, s.kz);
+      keys.clear();
+      keys.reserve(pts.size());
+      for (std::size_t i = 0; i < pts.size(); ++i) keys.push_back({s.kx[i], s.ky[i], s.kz[i]});
+      std::sort(keys.begin(), keys.end());
+      keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+    };
+
+    if (config_.ray_mode == RayMode::kExact) {
+      for (std::size_t i = 0; i < s.inside.size(); ++i) {
+        addRay(s.inside.point(i), true, track_pixels ? s.inside_pixel[i] : kNoPixel);
+      }
+      for (std::size_t i = 0; i < s.pass.size(); ++i) {
+        addRay(s.pass.point(i), false, track_pixels ? s.pass_pixel[i] : kNoPixel);
       }
     } else {
-      uniqueKeys(s.inside, keys);
+      std::vector<VoxelKey>& keys = s.local_keys.local();
+      // Endpoint voxels: deduplicated through the workspace stamps when there is one.
+      if (ws.valid()) {
+        kernels::computeKeys(s.inside, inv_res, s.kx, s.ky, s.kz);
+        keys.clear();
+        for (std::size_t i = 0; i < s.inside.size(); ++i) {
+          const VoxelKey k{s.kx[i], s.ky[i], s.kz[i]};
+          if (!ws.contains(k)) continue;
+          auto& stamp = s.hit_stamp[ws.index(k)];
+          if (stamp == gen) continue;
+          stamp = gen;
+          keys.push_back(k);
+        }
+      } else {
+        uniqueKeys(s.inside, keys);
+      }
+      for (const auto& k : keys) {
+        addRay(kernels::keyToPoint(k, res).cast<float>(), true, kNoPixel);
+      }
+      uniqueKeys(s.pass, keys);
+      for (const auto& k : keys) addRay(kernels::keyToPoint(k, res).cast<float>(), false, kNoPixel);
+      // hit_stamp was used for endpoint dedup above; ray hits use gen + 1.
     }
-    for (const auto& k : keys) {
-      addRay(kernels::keyToPoint(k, res).cast<float>(), true, kNoPixel);
-    }
-    uniqueKeys(s.pass, keys);
-    for (const auto& k : keys) addRay(kernels::keyToPoint(k, res).cast<float>(), false, kNoPixel);
-    if (ws.valid()) ++s.generation;  // hit_stamp was used for endpoint dedup above
-    if (s.generation == 0) s.generation = 1;
   }
-  const std::uint32_t hit_gen = s.generation;
+  const std::uint32_t hit_gen = gen + 1;
   st.endpoints = u.occupied.size();
   st.occupied_voxels = u.occupied.size();
   st.rays = s.ray_end.size();
@@ -342,11 +640,12 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                           [&](const tbb::blocked_range<std::size_t>& r) {
                             auto& hits = s.local_hits.local();
                             for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                              kernels::forEachRayKey(
+                              kernels::forEachRayKeyFast(
                                   origin, s.ray_end.point(i), grid, [&](const VoxelKey& k) {
                                     if (!ws.contains(k)) return;
                                     const std::size_t idx = ws.index(k);
-                                    if (costed[idx]) hits.push_back(static_cast<std::uint32_t>(idx));
+                                    if (costed[idx])
+                                      hits.push_back(static_cast<std::uint32_t>(idx));
                                   });
                             }
                           });
@@ -363,10 +662,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                           [&](const tbb::blocked_range<std::size_t>& r) {
                             auto& hits = s.local_keys.local();
                             for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                              kernels::forEachRayKey(origin, s.ray_end.point(i), grid,
-                                                     [&](const VoxelKey& k) {
-                                                       if (map_.cost(k) > 0.0f) hits.push_back(k);
-                                                     });
+                              kernels::forEachRayKeyFast(origin, s.ray_end.point(i), grid,
+                                                         [&](const VoxelKey& k) {
+                                                           if (map_.cost(k) > 0.0f)
+                                                             hits.push_back(k);
+                                                         });
                             }
                           });
         for (auto& hits : s.local_keys) {
@@ -375,9 +675,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         std::sort(u.observed_free.begin(), u.observed_free.end());
         u.observed_free.erase(std::unique(u.observed_free.begin(), u.observed_free.end()),
                               u.observed_free.end());
-        u.observed_free.erase(std::remove_if(u.observed_free.begin(), u.observed_free.end(),
-                                             isOccupiedThisFrame),
-                              u.observed_free.end());
+        u.observed_free.erase(
+            std::remove_if(u.observed_free.begin(), u.observed_free.end(), isOccupiedThisFrame),
+            u.observed_free.end());
       }
     } else if (backend == FreeSpaceBackend::kEmbree) {
       s.box_keys.clear();
@@ -393,7 +693,8 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         const VoxelKey ek = kernels::pointToKey(e.cast<double>(), inv_res);
         const Eigen::Vector3f lo(static_cast<float>(ek.x * res), static_cast<float>(ek.y * res),
                                  static_cast<float>(ek.z * res));
-        s.segments[i] = {origin, origin + (e - origin) * segmentEntry(origin, e, lo, lo.array() + fres)};
+        s.segments[i] = {origin,
+                         origin + (e - origin) * segmentEntry(origin, e, lo, lo.array() + fres)};
       }
       s.crossed.assign(s.box_keys.size(), 0);
       s.boxes.markCrossed(s.segments, s.crossed);
@@ -485,11 +786,18 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
 }
 
 FrameStats Integrator::integrate(const kernels::Frame& frame) {
-  auto stats = integrateBatch(std::vector<kernels::Frame>{frame});
-  return stats.front();
+  return integrateBatch(std::vector<const kernels::Frame*>{&frame}).front();
 }
 
 std::vector<FrameStats> Integrator::integrateBatch(const std::vector<kernels::Frame>& frames) {
+  std::vector<const kernels::Frame*> ptrs;
+  ptrs.reserve(frames.size());
+  for (const auto& f : frames) ptrs.push_back(&f);
+  return integrateBatch(ptrs);
+}
+
+std::vector<FrameStats> Integrator::integrateBatch(
+    const std::vector<const kernels::Frame*>& frames) {
   const auto t0 = Clock::now();
   std::vector<FrameStats> stats(frames.size());
   std::vector<FrameUpdate> updates(frames.size());
@@ -501,10 +809,10 @@ std::vector<FrameStats> Integrator::integrateBatch(const std::vector<kernels::Fr
   std::vector<std::size_t> by_stamp(frames.size());
   for (std::size_t i = 0; i < frames.size(); ++i) by_stamp[i] = i;
   std::stable_sort(by_stamp.begin(), by_stamp.end(), [&](std::size_t a, std::size_t b) {
-    return frames[a].stamp_s < frames[b].stamp_s;
+    return frames[a]->stamp_s < frames[b]->stamp_s;
   });
   for (const std::size_t i : by_stamp) {
-    const auto& f = frames[i];
+    const auto& f = *frames[i];
     const FrameStatus status = check(f, last);
     stats[i].status = status;
     stats[i].camera_id = f.camera_id;
@@ -521,7 +829,7 @@ std::vector<FrameStats> Integrator::integrateBatch(const std::vector<kernels::Fr
     for (std::size_t j = 0; j < order.size(); ++j) impl_->slot(j);
     tbb::parallel_for(std::size_t{0}, order.size(), [&](std::size_t j) {
       const std::size_t i = order[j];
-      stats[i] = prepare(frames[i], *impl_->scratch[j], updates[i]);
+      stats[i] = prepare(*frames[i], *impl_->scratch[j], updates[i]);
       if (updates[i].occupied.empty() && stats[i].rays == 0) stats[i].status = FrameStatus::kEmpty;
     });
   });
@@ -543,11 +851,21 @@ std::vector<FrameStats> Integrator::integrateBatch(const std::vector<kernels::Fr
     counters_.points_non_finite += s.non_finite;
     counters_.points_out_of_range += s.out_of_range;
     switch (s.status) {
-      case FrameStatus::kIntegrated: ++counters_.frames_integrated; break;
-      case FrameStatus::kEmpty: ++counters_.frames_empty; break;
-      case FrameStatus::kOutOfOrder: ++counters_.frames_out_of_order; break;
-      case FrameStatus::kBadCamera: ++counters_.frames_bad_camera; break;
-      case FrameStatus::kBadStamp: ++counters_.frames_bad_stamp; break;
+      case FrameStatus::kIntegrated:
+        ++counters_.frames_integrated;
+        break;
+      case FrameStatus::kEmpty:
+        ++counters_.frames_empty;
+        break;
+      case FrameStatus::kOutOfOrder:
+        ++counters_.frames_out_of_order;
+        break;
+      case FrameStatus::kBadCamera:
+        ++counters_.frames_bad_camera;
+        break;
+      case FrameStatus::kBadStamp:
+        ++counters_.frames_bad_stamp;
+        break;
     }
     s.total_ms = msSince(t0);
   }
@@ -564,8 +882,8 @@ void Integrator::computeUpdateKeys(const kernels::Frame& frame, std::vector<Voxe
   const Eigen::Vector3f origin = frame.T_base_cam.translation().cast<float>();
   std::unordered_set<VoxelKey, kernels::VoxelKeyHash> free_set;
   for (std::size_t i = 0; i < s.ray_end.size(); ++i) {
-    kernels::forEachRayKey(origin, s.ray_end.point(i), grid,
-                           [&](const VoxelKey& k) { free_set.insert(k); });
+    kernels::forEachRayKeyFast(origin, s.ray_end.point(i), grid,
+                               [&](const VoxelKey& k) { free_set.insert(k); });
   }
   occupied = u.occupied;
   std::sort(occupied.begin(), occupied.end());

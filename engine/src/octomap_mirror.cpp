@@ -120,8 +120,8 @@ std::size_t OctomapMirror::sync() {
   // Occupied-now also changes when a camera's frame ages out of the window without a
   // key change; re-check the tree's leaves against the map.
   std::vector<octomap::OcTreeKey> stale;
-  for (auto it = impl_->occupied_now.begin_leafs(), end = impl_->occupied_now.end_leafs(); it != end;
-       ++it) {
+  for (auto it = impl_->occupied_now.begin_leafs(), end = impl_->occupied_now.end_leafs();
+       it != end; ++it) {
     const auto ok = it.getKey();
     const VoxelKey k{static_cast<std::int32_t>(ok[0]) - kernels::kOctomapKeyOffset,
                      static_cast<std::int32_t>(ok[1]) - kernels::kOctomapKeyOffset,

@@ -16,7 +16,8 @@ std::size_t hashBlock(const BlockKey& b) noexcept {
 
 VoxelGrid::VoxelGrid(double resolution_m)
     : resolution_(resolution_m), inv_resolution_(1.0 / resolution_m) {
-  if (!(resolution_m > 0.0)) throw makeError("VoxelGrid: resolution must be > 0, got ", resolution_m);
+  if (!(resolution_m > 0.0))
+    throw makeError("VoxelGrid: resolution must be > 0, got ", resolution_m);
   rehash(64);
 }
 

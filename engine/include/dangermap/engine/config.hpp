@@ -15,14 +15,14 @@ namespace dangermap::engine {
 
 /// The danger map itself: voxel size and the Eq. 1 decay.
 struct MapConfig {
-  double resolution_m = 0.05;          ///< voxel edge (Table I: 5 cm)
-  float alpha = 0.3f;                  ///< Eq. 1 decay rate α (Table I)
-  float occupied_cost = 0.999f;        ///< cost a voxel is reset to when seen occupied (Eq. 1)
-  float cost_floor = 0.01f;            ///< a decayed cost below this becomes 0 (voxel leaves)
-  double hold_gap_s = 1.0;             ///< Δt of one update is capped here: time a voxel spent
-                                       ///< unobserved beyond this does not decay it (hold)
-  bool decay_unobserved = false;       ///< also decay voxels no ray observed (off: they hold)
-  double occupied_now_window_s = 0.25; ///< a camera's occupied voxels count as "now" this long
+  double resolution_m = 0.05;           ///< voxel edge (Table I: 5 cm)
+  float alpha = 0.3f;                   ///< Eq. 1 decay rate α (Table I)
+  float occupied_cost = 0.999f;         ///< cost a voxel is reset to when seen occupied (Eq. 1)
+  float cost_floor = 0.01f;             ///< a decayed cost below this becomes 0 (voxel leaves)
+  double hold_gap_s = 1.0;              ///< Δt of one update is capped here: time a voxel spent
+                                        ///< unobserved beyond this does not decay it (hold)
+  bool decay_unobserved = false;        ///< also decay voxels no ray observed (off: they hold)
+  double occupied_now_window_s = 0.25;  ///< a camera's occupied voxels count as "now" this long
   void validate() const;
 };
 
@@ -49,11 +49,11 @@ enum class OutlierStage {
 
 /// Per-frame pre-processing (paper III-D).
 struct PreprocessConfig {
-  kernels::CropParams crop;                          ///< Table I: 1.5 m sphere around the base
-  bool downsample = true;                            ///< voxel-grid downsample to centroids
-  float downsample_leaf_m = 0.05f;                   ///< leaf size (defaults to the voxel size)
+  kernels::CropParams crop;         ///< Table I: 1.5 m sphere around the base
+  bool downsample = true;           ///< voxel-grid downsample to centroids
+  float downsample_leaf_m = 0.05f;  ///< leaf size (defaults to the voxel size)
   OutlierStage outlier_stage = OutlierStage::kAfterDownsample;  ///< see OutlierStage
-  kernels::OutlierRemovalParams outliers{8, 2.0};     ///< k neighbours, σ multiplier
+  kernels::OutlierRemovalParams outliers{8, 2.0};               ///< k neighbours, σ multiplier
   bool cropped_points_clear_space = true;  ///< rays to points outside the crop still clear
                                            ///< free space (their endpoints are not occupied)
   void validate() const;
@@ -61,9 +61,9 @@ struct PreprocessConfig {
 
 /// The integrator: pre-processing, ray casting and threading.
 struct IntegratorConfig {
-  MapConfig map;                                   ///< see MapConfig
-  PreprocessConfig preprocess;                     ///< see PreprocessConfig
-  RayMode ray_mode = RayMode::kDiscretized;        ///< see RayMode
+  MapConfig map;                                       ///< see MapConfig
+  PreprocessConfig preprocess;                         ///< see PreprocessConfig
+  RayMode ray_mode = RayMode::kDiscretized;            ///< see RayMode
   FreeSpaceBackend backend = FreeSpaceBackend::kAuto;  ///< see FreeSpaceBackend
   double max_range_m = -1.0;  ///< OctoMap maxrange: longer rays are cut, no endpoint; < 0 off
   int num_threads = 0;        ///< TBB arena size; 0 = all cores

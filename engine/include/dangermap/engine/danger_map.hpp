@@ -67,10 +67,10 @@ struct FrameUpdate {
 
 /// Counts from applying one FrameUpdate.
 struct ApplyStats {
-  std::size_t reset = 0;      ///< voxels set to the occupied cost
-  std::size_t decayed = 0;    ///< observed-free voxels decayed by Eq. 1
-  std::size_t removed = 0;    ///< voxels whose cost reached 0
-  std::size_t held = 0;       ///< costed voxels not observed (held, or decayed if configured)
+  std::size_t reset = 0;    ///< voxels set to the occupied cost
+  std::size_t decayed = 0;  ///< observed-free voxels decayed by Eq. 1
+  std::size_t removed = 0;  ///< voxels whose cost reached 0
+  std::size_t held = 0;     ///< costed voxels not observed (held, or decayed if configured)
 };
 
 /// The live danger map. One writer (the Integrator); readers take snapshots.

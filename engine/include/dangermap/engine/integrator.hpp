@@ -14,11 +14,11 @@ namespace dangermap::engine {
 
 /// Outcome of offering one frame.
 enum class FrameStatus {
-  kIntegrated,     ///< the map was updated
-  kEmpty,          ///< no points, or no valid point after filtering: map unchanged
-  kOutOfOrder,     ///< stamp not newer than the camera's last frame: map unchanged
-  kBadCamera,      ///< camera id outside [0, max_cameras): map unchanged
-  kBadStamp,       ///< non-finite stamp or pose: map unchanged
+  kIntegrated,  ///< the map was updated
+  kEmpty,       ///< no points, or no valid point after filtering: map unchanged
+  kOutOfOrder,  ///< stamp not newer than the camera's last frame: map unchanged
+  kBadCamera,   ///< camera id outside [0, max_cameras): map unchanged
+  kBadStamp,    ///< non-finite stamp or pose: map unchanged
 };
 
 /// Name of a FrameStatus ("integrated", "empty", ...).
@@ -29,16 +29,16 @@ struct FrameStats {
   FrameStatus status = FrameStatus::kEmpty;
   int camera_id = 0;
   double stamp_s = 0.0;
-  std::size_t points_in = 0;          ///< points offered
-  std::size_t non_finite = 0;         ///< dropped: NaN/inf
-  std::size_t out_of_range = 0;       ///< dropped: outside the sensor's range limits
-  std::size_t cropped = 0;            ///< outside the workspace crop
-  std::size_t outliers = 0;           ///< removed by statistical outlier removal
-  std::size_t endpoints = 0;          ///< points whose voxel becomes occupied
-  std::size_t rays = 0;               ///< rays cast (endpoint and pass-through)
-  std::size_t occupied_voxels = 0;    ///< unique occupied voxels
-  std::size_t observed_free = 0;      ///< costed voxels seen free
-  ApplyStats apply;                   ///< see ApplyStats
+  std::size_t points_in = 0;        ///< points offered
+  std::size_t non_finite = 0;       ///< dropped: NaN/inf
+  std::size_t out_of_range = 0;     ///< dropped: outside the sensor's range limits
+  std::size_t cropped = 0;          ///< outside the workspace crop
+  std::size_t outliers = 0;         ///< removed by statistical outlier removal
+  std::size_t endpoints = 0;        ///< points whose voxel becomes occupied
+  std::size_t rays = 0;             ///< rays cast (endpoint and pass-through)
+  std::size_t occupied_voxels = 0;  ///< unique occupied voxels
+  std::size_t observed_free = 0;    ///< costed voxels seen free
+  ApplyStats apply;                 ///< see ApplyStats
   FreeSpaceBackend backend = FreeSpaceBackend::kDda;  ///< backend actually used
   double preprocess_ms = 0.0;
   double freespace_ms = 0.0;
@@ -74,6 +74,8 @@ class Integrator {
   /// pre-processing and ray casting run in parallel against the map as it was before the
   /// batch, then the updates are applied in stamp order; one snapshot is published.
   std::vector<FrameStats> integrateBatch(const std::vector<kernels::Frame>& frames);
+  /// Same, for frames held elsewhere (no copies).
+  std::vector<FrameStats> integrateBatch(const std::vector<const kernels::Frame*>& frames);
 
   /// The live map (for the single writer thread).
   const DangerMap& map() const noexcept { return map_; }

@@ -43,13 +43,13 @@ inline VoxelKey voxelKeyOf(const BlockKey& b, int i) noexcept {
 
 /// The per-voxel layers of one block, as structure of arrays.
 struct VoxelBlock {
-  BlockKey key;                                       ///< which block this is
-  std::array<float, kBlockVoxels> cost{};             ///< danger cost in (0, 1]; 0 = not costed
-  std::array<double, kBlockVoxels> last_update_s{};   ///< stamp of the last cost change
+  BlockKey key;                                      ///< which block this is
+  std::array<float, kBlockVoxels> cost{};            ///< danger cost in (0, 1]; 0 = not costed
+  std::array<double, kBlockVoxels> last_update_s{};  ///< stamp of the last cost change
   std::array<std::uint32_t, kBlockVoxels> occupied_cameras{};  ///< bit c: occupied in camera
                                                                ///< c's latest frame
   std::array<std::uint64_t, kBlockVoxels / 64> costed_bits{};  ///< bit i: cost[i] > 0
-  int costed_count = 0;    ///< voxels with cost > 0
+  int costed_count = 0;                                        ///< voxels with cost > 0
   int occupied_count = 0;  ///< voxels with any occupied_cameras bit
 
   bool empty() const noexcept { return costed_count == 0 && occupied_count == 0; }
