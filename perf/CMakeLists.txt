@@ -10,3 +10,9 @@ foreach(src ${BENCH_SOURCES})
                         benchmark::benchmark)
   dangermap_set_target_properties(${name})
 endforeach()
+
+# Filters: PCL CropBox, VoxelGrid and StatisticalOutlierRemoval against the point kernels.
+add_executable(compare_filters compare_filters.cpp)
+target_link_libraries(compare_filters PRIVATE dangermap::kernels ${PCL_LIBRARIES})
+target_include_directories(compare_filters SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+dangermap_set_target_properties(compare_filters)

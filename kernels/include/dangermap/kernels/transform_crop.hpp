@@ -11,15 +11,16 @@
 
 namespace dangermap::kernels {
 
-/// What to keep. All distances in metres.
+/// What to keep. All distances in metres. Checks run in this order: non-finite, then the
+/// sensor range (in the camera frame), then the sphere and the box (in the base frame).
 struct CropParams {
   Eigen::Vector3f center_base = Eigen::Vector3f::Zero();  ///< sphere centre, base frame
-  float radius_m = 1.5f;       ///< keep points within this distance of the centre; <= 0: off
-  bool use_box = false;        ///< also require the point inside `box_min`..`box_max`
+  float radius_m = 1.5f;  ///< keep points within this distance of the centre; <= 0: off
+  bool use_box = false;   ///< also require the point inside `box_min`..`box_max`
   Eigen::Vector3f box_min = Eigen::Vector3f::Constant(-1.5f);  ///< base frame, inclusive
   Eigen::Vector3f box_max = Eigen::Vector3f::Constant(1.5f);   ///< base frame, inclusive
-  float min_range_m = 0.0f;    ///< sensor range limits: Euclidean distance from the camera
-  float max_range_m = 1e9f;    ///< origin in the camera frame (inclusive bounds)
+  float min_range_m = 0.0f;  ///< sensor range limits: Euclidean distance from the camera
+  float max_range_m = 1e9f;  ///< origin in the camera frame (inclusive; compared squared)
 };
 
 /// Counts of a crop pass. input = non_finite + out_of_range + cropped + kept.
@@ -35,6 +36,9 @@ struct CropStats {
 /// filters to `out` (base frame) in input order. When `kept_index` is not null, the index
 /// of each kept input point is appended to it. SIMD (runtime-dispatched AVX2 where the CPU
 /// has it). Not thread-safe on the same output; safe on disjoint inputs/outputs.
+/// All arithmetic is float without FMA: |p|² = (x² + y²) + z², q = R·p + t associated as
+/// PCL's transformPoint does (r0·x + (r1·y + (r2·z + t))), |q − c|² likewise, all bounds
+/// inclusive; so a pcl::CropBox with the same pose and box keeps the same points.
 CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                         const CropParams& params, PointsSoA& out,
                         std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
@@ -45,13 +49,28 @@ CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T
                                  std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
 
 /// Voxel keys of `points` (structure of arrays out: `kx`, `ky`, `kz` resized to the point
-/// count), with OctoMap's rounding: floor(inv_resolution · c) in double precision.
+/// count), with OctoMap's rounding: floor(inv_resolution · c) in double precision, equal to
+/// `coordToIndex`. NaN and keys outside the int32 range give INT32_MIN. AVX2 where the CPU
+/// has it.
 void computeKeys(const PointsSoA& points, double inv_resolution, std::vector<std::int32_t>& kx,
                  std::vector<std::int32_t>& ky, std::vector<std::int32_t>& kz) noexcept;
 
-/// Plain scalar reference of `computeKeys`.
+/// Plain scalar reference of `computeKeys`; identical keys.
 void computeKeysReference(const PointsSoA& points, double inv_resolution,
                           std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
                           std::vector<std::int32_t>& kz) noexcept;
+
+namespace detail {
+/// `transformCrop` without the AVX2 kernel: the path a CPU without AVX2 takes, exposed so
+/// that tests check it on any machine.
+CropStats transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
+                                const CropParams& params, PointsSoA& out,
+                                std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+
+/// `computeKeys` without the AVX2 kernel (see transformCropPortable).
+void computeKeysPortable(const PointsSoA& points, double inv_resolution,
+                         std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
+                         std::vector<std::int32_t>& kz) noexcept;
+}  // namespace detail
 
 }  // namespace dangermap::kernels
