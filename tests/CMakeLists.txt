@@ -2,14 +2,16 @@
 find_package(PCL 1.13 REQUIRED COMPONENTS common filters kdtree search)
 
 file(GLOB KERNELS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/kernels/*.cpp)
-dangermap_add_test(test_kernels SOURCES ${KERNELS_TESTS}
-  LIBS dangermap::kernels octomap embree TBB::tbb ${PCL_LIBRARIES})
-target_include_directories(test_kernels SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${OCTOMAP_INCLUDE_DIRS})
+if(KERNELS_TESTS)
+  dangermap_add_test(test_kernels SOURCES ${KERNELS_TESTS}
+    LIBS dangermap::kernels octomap embree TBB::tbb ${PCL_LIBRARIES})
+  target_include_directories(test_kernels SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${OCTOMAP_INCLUDE_DIRS})
+endif()
 
 file(GLOB ENGINE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*.cpp)
 if(ENGINE_TESTS)
   dangermap_add_test(test_engine SOURCES ${ENGINE_TESTS}
-    LIBS dangermap::engine dangermap::hw octomap TBB::tbb)
+    LIBS dangermap::engine octomap TBB::tbb)
   target_include_directories(test_engine SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 endif()
 

@@ -177,7 +177,8 @@ inline std::uint64_t packKey(const VoxelKey& k) {
 // (with their centroids), the others pass-through voxels or rays; then the centroid outlier
 // test, the occupied keys and the ray list. See PreprocessConfig for the semantics.
 void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const WorkspaceIndex& ws,
-                   std::uint32_t gen, double inv_res, double res, FrameStats& st, FrameUpdate& u) {
+                   const Eigen::Vector3f& origin, std::uint32_t gen, double inv_res, double res,
+                   FrameStats& st, FrameUpdate& u) {
   const auto& pre = cfg.preprocess;
   const bool exact = cfg.ray_mode == RayMode::kExact;
   const bool centroids = pre.downsample;
@@ -312,9 +313,10 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
     passVoxel(k);
   }
 
-  // Outlier test on the leaf centroids: PCL's statistic (mean distance to the k nearest,
-  // threshold mean + m·σ), with neighbours searched within kMaxShell voxels; a voxel with
-  // fewer neighbours there counts the missing ones at that radius.
+  // Outlier test on the leaf centroids (the fast mode of PreprocessConfig): PCL's statistic,
+  // the mean distance to the k nearest centroids and the threshold mean + m·σ, with the
+  // neighbours taken from the 26 surrounding voxels; when fewer than k are there, the missing
+  // ones count at 2·res. One centroid per voxel makes this a fixed, small search.
   const std::size_t nv = s.voxels.size();
   s.keep.assign(nv, 1);
   if (centroids && pre.outlier_stage == OutlierStage::kAfterDownsample && nv > 0) {
@@ -324,52 +326,42 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       s.sum_y[j] *= inv;
       s.sum_z[j] *= inv;
     }
-    constexpr int kMaxShell = 3;
     const int k_nn = pre.outliers.mean_k;
+    const float cap = static_cast<float>(2.0 * res);
     s.mean_dist.assign(nv, 0.0f);
-    std::vector<float> d2;
-    d2.reserve(344);
+    float d2[26];
+    const std::ptrdiff_t sx = 1, sy = ws.nx(), sz = static_cast<std::ptrdiff_t>(ws.nx()) * ws.ny();
     for (std::size_t j = 0; j < nv; ++j) {
       const VoxelKey v = s.voxels[j];
       const float px = s.sum_x[j], py = s.sum_y[j], pz = s.sum_z[j];
-      int shell = 1;
-      float kth = 0.0f;
-      while (true) {
-        d2.clear();
-        for (int dz = -shell; dz <= shell; ++dz) {
-          for (int dy = -shell; dy <= shell; ++dy) {
-            for (int dx = -shell; dx <= shell; ++dx) {
-              if (!dx && !dy && !dz) continue;
+      int found = 0;
+      const bool interior = v.x > lo.x && v.y > lo.y && v.z > lo.z && v.x + 1 < lo.x + ws.nx() &&
+                            v.y + 1 < lo.y + ws.ny() && v.z + 1 < lo.z + ws.nz();
+      const auto centre = static_cast<std::ptrdiff_t>(ws.index(v));
+      for (int dz = -1; dz <= 1; ++dz) {
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (!dx && !dy && !dz) continue;
+            std::size_t idx;
+            if (interior) {
+              idx = static_cast<std::size_t>(centre + dx * sx + dy * sy + dz * sz);
+            } else {
               const VoxelKey q{v.x + dx, v.y + dy, v.z + dz};
               if (!ws.contains(q)) continue;
-              const std::size_t idx = ws.index(q);
-              if (s.occ_stamp[idx] != gen) continue;
-              const std::uint32_t m = s.slot[idx];
-              const float ex = s.sum_x[m] - px, ey = s.sum_y[m] - py, ez = s.sum_z[m] - pz;
-              d2.push_back(ex * ex + ey * ey + ez * ez);
+              idx = ws.index(q);
             }
+            if (s.occ_stamp[idx] != gen) continue;
+            const std::uint32_t m = s.slot[idx];
+            const float ex = s.sum_x[m] - px, ey = s.sum_y[m] - py, ez = s.sum_z[m] - pz;
+            d2[found++] = ex * ex + ey * ey + ez * ez;
           }
         }
-        // Every centroid outside the searched block lies at least this far from p.
-        const float margin = static_cast<float>(
-            std::min({px - v.x * res, (v.x + 1) * res - px, py - v.y * res, (v.y + 1) * res - py,
-                      pz - v.z * res, (v.z + 1) * res - pz}));
-        const float certified = static_cast<float>(shell * res) + std::max(0.0f, margin);
-        if (static_cast<int>(d2.size()) >= k_nn) {
-          std::nth_element(d2.begin(), d2.begin() + (k_nn - 1), d2.end());
-          kth = d2[k_nn - 1];
-          if (kth <= certified * certified || shell == kMaxShell) break;
-        } else if (shell == kMaxShell) {
-          break;
-        }
-        ++shell;
       }
-      const float cap = static_cast<float>(kMaxShell * res);
-      std::sort(d2.begin(), d2.end());
+      const int take = std::min(found, k_nn);
+      std::partial_sort(d2, d2 + take, d2 + found);
       double sum = 0.0;
-      for (int q = 0; q < k_nn; ++q) {
-        sum += q < static_cast<int>(d2.size()) ? std::min(std::sqrt(d2[q]), cap) : cap;
-      }
+      for (int q = 0; q < take; ++q) sum += std::min(std::sqrt(d2[q]), cap);
+      sum += static_cast<double>(k_nn - take) * cap;
       s.mean_dist[j] = static_cast<float>(sum / k_nn);
     }
     double sum = 0.0, sq = 0.0;
@@ -414,15 +406,31 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
     s.ray_end.y.insert(s.ray_end.y.end(), s.inside.y.begin(), s.inside.y.end());
     s.ray_end.z.insert(s.ray_end.z.end(), s.inside.z.begin(), s.inside.z.end());
   }
-  if (exact) {
-    s.ray_end.x.insert(s.ray_end.x.end(), s.pass.x.begin(), s.pass.x.end());
-    s.ray_end.y.insert(s.ray_end.y.end(), s.pass.y.begin(), s.pass.y.end());
-    s.ray_end.z.insert(s.ray_end.z.end(), s.pass.z.begin(), s.pass.z.end());
-  } else {
-    for (const auto& k : s.pass_voxels) {
-      const Eigen::Vector3f e = kernels::keyToPoint(k, res).cast<float>();
+  // Pass-through rays only matter where costed voxels can be: they are cut where they leave
+  // the crop sphere (grown by 2 voxels, beyond which no voxel is ever costed), and dropped
+  // when they miss it.
+  const float clip_r = crop_sphere ? pre.crop.radius_m + static_cast<float>(2.0 * res) : 0.0f;
+  auto addPassRay = [&](const Eigen::Vector3f& e) {
+    if (!crop_sphere) {
       s.ray_end.push_back(e.x(), e.y(), e.z());
+      return;
     }
+    const Eigen::Vector3f d = e - origin;
+    const Eigen::Vector3f m = origin - c;
+    const float a2 = d.squaredNorm();
+    if (!(a2 > 0.0f)) return;
+    const float b = m.dot(d);
+    const float disc = b * b - a2 * (m.squaredNorm() - clip_r * clip_r);
+    if (disc <= 0.0f) return;  // the ray misses the sphere
+    const float t_out = (-b + std::sqrt(disc)) / a2;
+    if (t_out <= 0.0f) return;  // the sphere lies behind the camera
+    const Eigen::Vector3f end = t_out < 1.0f ? Eigen::Vector3f(origin + d * t_out) : e;
+    s.ray_end.push_back(end.x(), end.y(), end.z());
+  };
+  if (exact) {
+    for (std::size_t i = 0; i < s.pass.size(); ++i) addPassRay(s.pass.point(i));
+  } else {
+    for (const auto& k : s.pass_voxels) addPassRay(kernels::keyToPoint(k, res).cast<float>());
   }
 }
 
@@ -493,7 +501,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       pre.outlier_stage != OutlierStage::kBeforeDownsample &&
       (!pre.downsample || std::abs(pre.downsample_leaf_m - config_.map.resolution_m) < 1e-9);
   if (fused) {
-    fusedVoxelize(config_, s, ws, gen, inv_res, res, st, u);
+    fusedVoxelize(config_, s, ws, origin, gen, inv_res, res, st, u);
   } else {
     // 2. Split into workspace points (endpoints) and pass-through points (free space only).
     s.inside.clear();

@@ -1,0 +1,356 @@
+#include <gtest/gtest.h>
+#include <octomap/OcTree.h>
+
+#include <atomic>
+#include <set>
+#include <thread>
+
+#include "common/synthetic.hpp"
+#include "dangermap/engine/integrator.hpp"
+#include "dangermap/error.hpp"
+
+namespace dangermap {
+namespace {
+
+using engine::FrameStatus;
+using engine::FreeSpaceBackend;
+using engine::Integrator;
+using engine::IntegratorConfig;
+using engine::OutlierStage;
+using engine::RayMode;
+using kernels::Frame;
+using kernels::VoxelKey;
+using testing::Box;
+
+IntegratorConfig plainConfig(RayMode mode, FreeSpaceBackend backend) {
+  IntegratorConfig c;
+  c.ray_mode = mode;
+  c.backend = backend;
+  c.preprocess.downsample = false;
+  c.preprocess.outlier_stage = OutlierStage::kOff;
+  c.num_threads = 2;
+  return c;
+}
+
+Frame cameraFrame(double stamp, int camera, const std::vector<Box>& boxes,
+                  const Eigen::Vector3d& eye, int w = 160, int h = 120) {
+  return testing::renderBoxes(boxes, testing::lookAt(eye, {0.0, 0.0, 0.3}), w, h, 0.6 * w, stamp,
+                              camera, 0.002, 11 + camera);
+}
+
+std::set<VoxelKey> costedKeys(const engine::MapReader& m) {
+  std::set<VoxelKey> s;
+  m.forEachCosted([&](const VoxelKey& k, float) { s.insert(k); });
+  return s;
+}
+
+TEST(IntegratorAdmission, RejectsBadFramesAndLeavesTheMapAsItWas) {
+  Integrator integ(plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda));
+  const auto boxes = testing::defaultBoxes();
+  const Eigen::Vector3d eye(1.8, 1.2, 1.2);
+  ASSERT_EQ(integ.integrate(cameraFrame(1.0, 0, boxes, eye)).status, FrameStatus::kIntegrated);
+  const auto before = costedKeys(integ.map());
+  ASSERT_GT(before.size(), 100u);
+
+  const std::size_t non_finite_before = integ.counters().points_non_finite;
+  Frame empty;
+  empty.stamp_s = 2.0;
+  EXPECT_EQ(integ.integrate(empty).status, FrameStatus::kEmpty);
+
+  Frame nans = cameraFrame(3.0, 0, boxes, eye);
+  for (std::size_t i = 0; i < nans.points.size(); ++i) {
+    nans.points.x[i] =
+        (i % 2) ? std::numeric_limits<float>::quiet_NaN() : std::numeric_limits<float>::infinity();
+  }
+  const auto st = integ.integrate(nans);
+  EXPECT_EQ(st.status, FrameStatus::kEmpty);
+  EXPECT_EQ(st.non_finite, nans.points.size());
+
+  EXPECT_EQ(integ.integrate(cameraFrame(0.5, 0, boxes, eye)).status, FrameStatus::kOutOfOrder);
+  EXPECT_EQ(integ.integrate(cameraFrame(1.0, 0, boxes, eye)).status, FrameStatus::kOutOfOrder);
+  EXPECT_EQ(integ.integrate(cameraFrame(4.0, 40, boxes, eye)).status, FrameStatus::kBadCamera);
+  EXPECT_EQ(integ.integrate(cameraFrame(-1.0, -1, boxes, eye)).status, FrameStatus::kBadCamera);
+  EXPECT_EQ(integ.integrate(cameraFrame(std::nan(""), 0, boxes, eye)).status,
+            FrameStatus::kBadStamp);
+
+  EXPECT_EQ(costedKeys(integ.map()), before);
+  EXPECT_DOUBLE_EQ(integ.map().cameraStamp(0), 1.0);
+  const auto& c = integ.counters();
+  EXPECT_EQ(c.frames_integrated, 1u);
+  EXPECT_EQ(c.frames_empty, 2u);
+  EXPECT_EQ(c.frames_out_of_order, 2u);
+  EXPECT_EQ(c.frames_bad_camera, 2u);
+  EXPECT_EQ(c.frames_bad_stamp, 1u);
+  EXPECT_EQ(c.points_non_finite - non_finite_before, nans.points.size());
+
+  // A camera other than 0 may still deliver an older stamp: cameras are independent.
+  EXPECT_EQ(integ.integrate(cameraFrame(0.5, 1, boxes, {-1.8, 1.2, 1.2})).status,
+            FrameStatus::kIntegrated);
+}
+
+TEST(IntegratorAdmission, NonFinitePointsAreDroppedAndCounted) {
+  Integrator integ(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+  Frame f = cameraFrame(1.0, 0, testing::defaultBoxes(), {1.8, 1.2, 1.2});
+  Frame g = f;
+  std::size_t poisoned = 0;
+  for (std::size_t i = 0; i < g.points.size(); i += 7) {
+    g.points.y[i] = std::numeric_limits<float>::infinity();
+    ++poisoned;
+  }
+  Integrator ref(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+  const auto st = integ.integrate(g);
+  EXPECT_EQ(st.status, FrameStatus::kIntegrated);
+  EXPECT_GE(st.non_finite, poisoned);
+  // Every voxel marked comes from a finite point: the costed set is a subset of the clean one.
+  ref.integrate(f);
+  const auto clean = costedKeys(ref.map());
+  for (const auto& k : costedKeys(integ.map())) EXPECT_TRUE(clean.count(k));
+}
+
+TEST(IntegratorFreeSpace, VacatedVoxelsDecayOccludedVoxelsHold) {
+  auto cfg = plainConfig(RayMode::kExact, FreeSpaceBackend::kDda);
+  Integrator integ(cfg);
+  // A wall behind the workspace (outside the crop) that the camera sees through the space.
+  auto scene = testing::defaultBoxes();
+  scene.push_back({{-1.7, -2.0, -0.05}, {-1.6, 2.0, 2.0}});
+  auto with = scene;
+  const Box person{{0.0, -0.1, 0.0}, {0.1, 0.0, 0.8}};
+  with.push_back(person);
+  const Eigen::Vector3d eye(1.8, 0.3, 1.0);
+  integ.integrate(cameraFrame(0.0, 0, with, eye));
+  const auto& map = integ.map();
+  // A voxel on the person's camera-facing side and one hidden behind the table box.
+  const VoxelKey front = map.keyOf({0.095, -0.05, 0.6});
+  ASSERT_FLOAT_EQ(map.cost(front), 0.999f);
+  // The person leaves: the camera now sees through its voxels to the floor.
+  const auto st = integ.integrate(cameraFrame(0.1, 0, scene, eye));
+  EXPECT_GT(st.observed_free, 0u);
+  EXPECT_NEAR(map.cost(front), 0.999f + std::log(0.999f) * 0.1f * 0.3f, 1e-6f);
+  EXPECT_FALSE(map.isOccupiedNow(front));
+  // Floor voxels right behind the table box (as seen from the camera) are never crossed:
+  // they keep whatever they had. Put a cost there and check that it holds.
+  const VoxelKey hidden = map.keyOf({0.2, -0.05, -0.02});
+  integ.map().setCost(hidden, 0.7f, 0.1);
+  integ.integrate(cameraFrame(0.2, 0, scene, eye));
+  EXPECT_FLOAT_EQ(map.cost(hidden), 0.7f);
+}
+
+// OctoMap gets the points our pipeline sees: base-frame points p with the sensor at o, given
+// to dangermap as camera-frame points p − o under a pure translation (so both sides hold the
+// same floats).
+struct SharedInput {
+  Frame frame;
+  octomap::Pointcloud cloud;
+  octomap::point3d origin;
+};
+
+SharedInput shareFrame(const Frame& camera_frame, float crop_radius) {
+  SharedInput s;
+  const Eigen::Isometry3f T = camera_frame.T_base_cam.cast<float>();
+  const Eigen::Vector3f o = T.translation();
+  s.origin = octomap::point3d(o.x(), o.y(), o.z());
+  s.frame = camera_frame;
+  s.frame.organised = false;
+  s.frame.points.clear();
+  s.frame.T_base_cam = Eigen::Isometry3d::Identity();
+  s.frame.T_base_cam.translation() = o.cast<double>();
+  for (std::size_t i = 0; i < camera_frame.points.size(); ++i) {
+    const Eigen::Vector3f p = T * camera_frame.points.point(i);
+    if (!p.allFinite() || p.norm() > crop_radius) continue;
+    const Eigen::Vector3f rel = p - o;
+    s.frame.points.push_back(rel.x(), rel.y(), rel.z());
+    const Eigen::Vector3f back(rel.x() + o.x(), rel.y() + o.y(), rel.z() + o.z());
+    s.cloud.push_back(back.x(), back.y(), back.z());
+  }
+  return s;
+}
+
+std::vector<VoxelKey> fromOctomap(const octomap::KeySet& set) {
+  std::vector<VoxelKey> v;
+  for (const auto& k : set) {
+    v.push_back({int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
+                 int(k[2]) - kernels::kOctomapKeyOffset});
+  }
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+std::size_t symmetricDifference(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
+  std::vector<VoxelKey> d;
+  std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
+  for (std::size_t i = 0; i < std::min<std::size_t>(d.size(), 5); ++i) {
+    std::cout << "  differs: (" << d[i].x << ", " << d[i].y << ", " << d[i].z << ")\n";
+  }
+  return d.size();
+}
+
+void expectAgreement(RayMode mode, const Frame& camera_frame) {
+  const SharedInput in = shareFrame(camera_frame, 1.5f);
+  ASSERT_GT(in.cloud.size(), 1000u);
+  Integrator integ(plainConfig(mode, FreeSpaceBackend::kDda));
+  std::vector<VoxelKey> occ, fr;
+  integ.computeUpdateKeys(in.frame, occ, fr);
+
+  octomap::OcTree tree(0.05);
+  octomap::KeySet free_cells, occupied_cells;
+  if (mode == RayMode::kExact) {
+    tree.computeUpdate(in.cloud, in.origin, free_cells, occupied_cells, -1.0);
+  } else {
+    tree.computeDiscreteUpdate(in.cloud, in.origin, free_cells, occupied_cells, -1.0);
+  }
+  const auto ref_occ = fromOctomap(occupied_cells);
+  const auto ref_free = fromOctomap(free_cells);
+  const std::size_t d_occ = symmetricDifference(occ, ref_occ);
+  const std::size_t d_free = symmetricDifference(fr, ref_free);
+  std::cout << "  " << engine::toString(mode) << ": occupied " << occ.size() << " (OctoMap "
+            << ref_occ.size() << ", " << d_occ << " differ), free " << fr.size() << " (OctoMap "
+            << ref_free.size() << ", " << d_free << " differ)\n";
+  EXPECT_LE(double(d_occ), 1e-3 * ref_occ.size());
+  EXPECT_LE(double(d_free), 1e-3 * ref_free.size());
+}
+
+TEST(IntegratorOctomapAgreement, ExactModeMatchesComputeUpdate) {
+  for (int cam = 0; cam < 3; ++cam) {
+    const Eigen::Vector3d eye = cam == 0   ? Eigen::Vector3d(1.9, 1.1, 1.3)
+                                : cam == 1 ? Eigen::Vector3d(-1.6, 1.6, 1.1)
+                                           : Eigen::Vector3d(0.1, 0.05, 2.3);
+    expectAgreement(RayMode::kExact, cameraFrame(0.0, cam, testing::defaultBoxes(), eye, 256, 212));
+  }
+}
+
+TEST(IntegratorOctomapAgreement, DiscretizedModeMatchesComputeDiscreteUpdate) {
+  for (int cam = 0; cam < 3; ++cam) {
+    const Eigen::Vector3d eye = cam == 0   ? Eigen::Vector3d(1.9, 1.1, 1.3)
+                                : cam == 1 ? Eigen::Vector3d(-1.6, 1.6, 1.1)
+                                           : Eigen::Vector3d(0.1, 0.05, 2.3);
+    expectAgreement(RayMode::kDiscretized,
+                    cameraFrame(0.0, cam, testing::defaultBoxes(), eye, 256, 212));
+  }
+}
+
+// A sequence in which an obstacle moves: the three backends must leave identical maps.
+std::vector<Frame> movingObstacleSequence() {
+  std::vector<Frame> frames;
+  const Eigen::Vector3d eye(1.9, 0.8, 1.2);
+  for (int i = 0; i < 8; ++i) {
+    auto boxes = testing::defaultBoxes();
+    const double y = -0.6 + 0.15 * i;
+    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
+    frames.push_back(cameraFrame(0.1 * i, 0, boxes, eye, 200, 160));
+  }
+  return frames;
+}
+
+std::map<VoxelKey, float> costs(const engine::MapReader& m) {
+  std::map<VoxelKey, float> out;
+  m.forEachCosted([&](const VoxelKey& k, float c) { out[k] = c; });
+  return out;
+}
+
+TEST(IntegratorBackends, ProjectiveAndEmbreeEqualDdaOnCostedVoxels) {
+  const auto frames = movingObstacleSequence();
+  Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+  Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
+  Integrator emb(plainConfig(RayMode::kExact, FreeSpaceBackend::kEmbree));
+  std::size_t free_total = 0;
+  for (const auto& f : frames) {
+    const auto a = dda.integrate(f);
+    const auto b = proj.integrate(f);
+    const auto c = emb.integrate(f);
+    EXPECT_EQ(b.backend, FreeSpaceBackend::kProjective);
+    EXPECT_EQ(c.backend, FreeSpaceBackend::kEmbree);
+    EXPECT_EQ(a.observed_free, b.observed_free) << "projective, stamp " << f.stamp_s;
+    EXPECT_EQ(a.observed_free, c.observed_free) << "embree, stamp " << f.stamp_s;
+    free_total += a.observed_free;
+  }
+  EXPECT_GT(free_total, 50u);
+  auto listDifferences = [](const std::map<VoxelKey, float>& a, const std::map<VoxelKey, float>& b,
+                            const char* name) {
+    std::size_t n = 0;
+    for (const auto& [k, c] : a) {
+      auto it = b.find(k);
+      if (it == b.end() || it->second != c) {
+        if (n++ < 10) {
+          std::cout << "  " << name << " differs at (" << k.x << ", " << k.y << ", " << k.z
+                    << "): dda " << c << ", other " << (it == b.end() ? 0.0f : it->second) << "\n";
+        }
+      }
+    }
+    return n;
+  };
+  EXPECT_EQ(listDifferences(costs(dda.map()), costs(proj.map()), "projective"), 0u);
+  EXPECT_EQ(listDifferences(costs(dda.map()), costs(emb.map()), "embree"), 0u);
+}
+
+TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
+  const auto frames = movingObstacleSequence();
+  auto c1 = plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda);
+  c1.num_threads = 1;
+  auto c2 = c1;
+  c2.num_threads = 2;
+  Integrator one(c1), two(c2);
+  for (const auto& f : frames) {
+    one.integrate(f);
+    two.integrate(f);
+  }
+  EXPECT_EQ(costs(one.map()), costs(two.map()));
+}
+
+TEST(IntegratorSnapshot, ReadersSeeConsistentSnapshotsDuringIntegration) {
+  const auto frames = movingObstacleSequence();
+  Integrator integ(plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda));
+  integ.integrate(frames[0]);
+  std::atomic<bool> stop{false};
+  std::atomic<int> reads{0};
+  std::atomic<int> bad{0};
+  std::thread reader([&] {
+    while (!stop.load()) {
+      const auto snap = integ.snapshot();
+      std::size_t n = 0;
+      snap->forEachCosted([&](const VoxelKey& k, float c) {
+        ++n;
+        if (!(c > 0.0f && c <= 0.999f) || snap->cost(k) != c) ++bad;
+      });
+      if (n != snap->costedCount()) ++bad;
+      ++reads;
+    }
+  });
+  std::uint64_t last_seq = 0;
+  for (int rep = 0; rep < 5; ++rep) {
+    for (std::size_t i = 1; i < frames.size(); ++i) {
+      Frame f = frames[i];
+      f.stamp_s += rep;
+      integ.integrate(f);
+      const auto snap = integ.snapshot();
+      EXPECT_GT(snap->sequence(), last_seq);
+      last_seq = snap->sequence();
+    }
+  }
+  // A snapshot taken earlier does not change while the map moves on.
+  const auto held = integ.snapshot();
+  const auto held_costs = costs(*held);
+  Frame f = frames[1];
+  f.stamp_s = 100.0;
+  integ.integrate(f);
+  EXPECT_EQ(costs(*held), held_costs);
+  stop = true;
+  reader.join();
+  EXPECT_GT(reads.load(), 0);
+  EXPECT_EQ(bad.load(), 0);
+}
+
+TEST(IntegratorConfig, InvalidConfigThrows) {
+  IntegratorConfig c;
+  c.num_threads = -2;
+  EXPECT_THROW(Integrator{c}, Error);
+  c = IntegratorConfig{};
+  c.max_cameras = 33;
+  EXPECT_THROW(Integrator{c}, Error);
+  c = IntegratorConfig{};
+  c.preprocess.crop.min_range_m = 5.0f;
+  c.preprocess.crop.max_range_m = 1.0f;
+  EXPECT_THROW(Integrator{c}, Error);
+}
+
+}  // namespace
+}  // namespace dangermap
