@@ -150,16 +150,14 @@ TEST(SimScene, CapsuleAndPosedBoxMatchReferenceOnRandomRays) {
     const Eigen::Vector3d dir = target - origin;
     const RayHit fast = scene.intersect(origin, dir);
     const RayHit ref = scene.intersectReference(origin, dir);
+    // Exact agreement: Embree only picks the candidates, the arithmetic is the reference's.
     if (fast.hit != ref.hit || (fast.hit && (fast.solid != ref.solid || fast.t != ref.t))) {
-      ++mismatched;  // allowed only for grazing rays decided differently in float
-      if (fast.hit && ref.hit) {
-        EXPECT_NEAR(fast.t, ref.t, 1e-5);
-      }
+      ++mismatched;
     }
     hits += ref.hit ? 1 : 0;
   }
   EXPECT_GT(hits, 10000);
-  EXPECT_LE(mismatched, 10);
+  EXPECT_EQ(mismatched, 0);
 }
 
 TEST(SimScene, CommitAppliesPosesAndValidatesInput) {
@@ -247,8 +245,8 @@ TEST(SimCamera, SameSeedSameFrameDifferentSeedDifferentNoise) {
     EXPECT_FALSE(bitIdentical(a, c)) << camera.model.name;
     camera.model.renderDepth(world.scene, camera.T_base_cam, 3.0, 12, d);
     EXPECT_FALSE(bitIdentical(a, d)) << camera.model.name;
-    // The Embree packet path against the brute-force scalar reference: identical except
-    // for the odd grazing ray that float traversal decides differently.
+    // The Embree packet path against the brute-force scalar reference: identical to the
+    // bit, since the callbacks intersect the exact rays with the reference's arithmetic.
     camera.model.renderDepthReference(world.scene, camera.T_base_cam, 3.0, 11, reference);
     std::size_t differ = 0;
     for (std::size_t i = 0; i < a.points.size(); ++i) {
@@ -258,7 +256,7 @@ TEST(SimCamera, SameSeedSameFrameDifferentSeedDifferentNoise) {
            a.points.z[i] == reference.points.z[i]);
       differ += same ? 0 : 1;
     }
-    EXPECT_LE(differ, a.points.size() / 2000) << camera.model.name;
+    EXPECT_EQ(differ, 0u) << camera.model.name;
     EXPECT_GT(countValid(a), a.points.size() / 2) << camera.model.name;
   }
 }

@@ -143,7 +143,10 @@ void traceDepthReference(const Scene& scene, const Eigen::Isometry3d& T_base_cam
 }
 
 /// Pass 2 for rows [v0, v1): noise, range limits and back-projection into camera-frame
-/// points. Every pixel depends only on the true depths and its own noise draws.
+/// points. Every pixel depends only on the true depths and its own noise draws (draw 0:
+/// the Gaussian, draws 1 and 2: the flying-pixel decision and mix). Each row runs as a few
+/// branch-free loops the compiler vectorises, with the rare cases (normal tails, flying
+/// pixels) patched in between.
 void shadeRows(const DepthCameraModel& m, const PixelRays& rays, const double* depth,
                std::uint64_t noise_key, int v0, int v1, kernels::PointsSoA& points) {
   const int w = m.camera.width;
@@ -153,21 +156,38 @@ void shadeRows(const DepthCameraModel& m, const PixelRays& rays, const double* d
                       noise.flying_pixel_probability > 0.0;
   const bool quantise = m.noise_enabled && noise.kind == DepthNoiseKind::kStructuredLight &&
                         noise.disparity_step_px > 0.0;
+  // Disparity in quantisation steps is bf_steps / z.
   const double bf_steps =
       noise.baseline_m * m.camera.fx / std::max(noise.disparity_step_px, 1e-300);
   const double z_lo = m.camera.min_range_m;
   const double z_hi = m.camera.max_range_m;
-  // 3×3 neighbourhood minimum and maximum of the valid true depths, computed separably:
-  // column extremes over three rows, then over three columns.
+  const double c0 = noise.sigma_c0_m;
+  const double c1 = noise.sigma_c1;
+  const double c2 = noise.sigma_c2_per_m;
+  std::vector<double> z(w), uniform(w), gaussian(w);
   std::vector<double> col_min(flying ? w : 0), col_max(flying ? w : 0);
-  std::vector<double> nb_min(flying ? w : 0), nb_max(flying ? w : 0);
   for (int v = v0; v < v1; ++v) {
-    const double* row = depth + static_cast<std::size_t>(v) * w;
+    const std::size_t row_start = static_cast<std::size_t>(v) * w;
+    const double* row = depth + row_start;
+    std::copy(row, row + w, z.begin());
+    if (m.noise_enabled) {
+      for (int u = 0; u < w; ++u) {
+        uniform[u] = detail::uniformFromDraw(detail::pixelDraw(noise_key, row_start + u, 0));
+        gaussian[u] = detail::normalQuantileCentral(uniform[u]);
+      }
+      for (int u = 0; u < w; ++u) {
+        if (uniform[u] <= detail::kNormalTail || uniform[u] >= 1.0 - detail::kNormalTail) {
+          gaussian[u] = detail::normalQuantile(uniform[u]);
+        }
+      }
+    }
     if (flying) {
+      // 3×3 neighbourhood extremes of the valid true depths, separably: over three rows,
+      // then three columns. No-hit pixels are +inf: neutral for the minimum, −inf for the
+      // maximum.
       const double* up = depth + static_cast<std::size_t>(std::max(v - 1, 0)) * w;
       const double* down = depth + static_cast<std::size_t>(std::min(v + 1, h - 1)) * w;
       for (int u = 0; u < w; ++u) {
-        // No-hit pixels are +inf: neutral for the minimum, mapped to −inf for the maximum.
         col_min[u] = std::min(std::min(up[u], row[u]), down[u]);
         const double a = up[u] < kInf ? up[u] : -kInf;
         const double b = row[u] < kInf ? row[u] : -kInf;
@@ -177,34 +197,47 @@ void shadeRows(const DepthCameraModel& m, const PixelRays& rays, const double* d
       for (int u = 0; u < w; ++u) {
         const int ul = std::max(u - 1, 0);
         const int ur = std::min(u + 1, w - 1);
-        nb_min[u] = std::min(std::min(col_min[ul], col_min[u]), col_min[ur]);
-        nb_max[u] = std::max(std::max(col_max[ul], col_max[u]), col_max[ur]);
+        const double lo = std::min(std::min(col_min[ul], col_min[u]), col_min[ur]);
+        const double hi = std::max(std::max(col_max[ul], col_max[u]), col_max[ur]);
+        // The pixel's footprint straddles a depth edge and mixes both returns.
+        if (row[u] < kInf && hi - lo > noise.flying_pixel_min_jump_m &&
+            detail::uniformFromDraw(detail::pixelDraw(noise_key, row_start + u, 1)) <
+                noise.flying_pixel_probability) {
+          z[u] = lo + detail::uniformFromDraw(detail::pixelDraw(noise_key, row_start + u, 2)) *
+                          (hi - lo);
+        }
       }
     }
-    const std::size_t row_start = static_cast<std::size_t>(v) * w;
-    for (int u = 0; u < w; ++u) {
-      const std::size_t p = row_start + u;
-      double z = row[u];
-      if (m.noise_enabled && z < kInf) {
-        detail::PixelRng rng(noise_key, p);
-        const double gaussian = rng.gaussian();
-        // The pixel's footprint straddles a depth edge and mixes both returns.
-        if (flying && nb_max[u] - nb_min[u] > noise.flying_pixel_min_jump_m &&
-            rng.uniform() < noise.flying_pixel_probability) {
-          z = nb_min[u] + rng.uniform() * (nb_max[u] - nb_min[u]);
-        }
-        z += noise.sigmaAt(z) * gaussian;
-        if (quantise && z > 1e-6) {  // (a depth near 0 is out of range anyway)
-          // Round the disparity (in steps) to the nearest step; positive, so truncation
-          // of x + 0.5 rounds.
-          const double steps = static_cast<double>(static_cast<std::int64_t>(bf_steps / z + 0.5));
-          z = steps > 0.0 ? bf_steps / steps : kInf;
-        }
+    if (m.noise_enabled) {
+      for (int u = 0; u < w; ++u) {
+        const double noisy = z[u] + (c0 + c1 * z[u] + c2 * z[u] * z[u]) * gaussian[u];
+        z[u] = row[u] < kInf ? noisy : kInf;  // no-hit pixels stay +inf, never NaN
       }
-      const bool in_range = z >= z_lo && z <= z_hi;
-      points.x[p] = in_range ? static_cast<float>(rays.ru[u] * z) : kNaN;
-      points.y[p] = in_range ? static_cast<float>(rays.rv[v] * z) : kNaN;
-      points.z[p] = in_range ? static_cast<float>(z) : kNaN;
+    }
+    if (quantise) {
+      for (int u = 0; u < w; ++u) {
+        // Nearest whole step of disparity (positive, so truncating x + 0.5 rounds). The
+        // clamp keeps the int conversion defined for depths near 0 or +inf (0 steps: +inf,
+        // out of range like any depth near 0).
+        const double d = bf_steps / z[u] + 0.5;
+        const double clamped = d < 0x1.0p30 ? (d > 0.0 ? d : 0.0) : 0x1.0p30;
+        const double steps = static_cast<double>(static_cast<std::int32_t>(clamped));
+        z[u] = bf_steps / steps;
+      }
+    }
+    float* px = points.x.data() + row_start;
+    float* py = points.y.data() + row_start;
+    float* pz = points.z.data() + row_start;
+    const double ry = rays.rv[v];
+    for (int u = 0; u < w; ++u) {
+      // Convert unconditionally and select, so the loop has no branches.
+      const bool in_range = (z[u] >= z_lo) & (z[u] <= z_hi);
+      const float x = static_cast<float>(rays.ru[u] * z[u]);
+      const float y = static_cast<float>(ry * z[u]);
+      const float zf = static_cast<float>(z[u]);
+      px[u] = in_range ? x : kNaN;
+      py[u] = in_range ? y : kNaN;
+      pz[u] = in_range ? zf : kNaN;
     }
   }
 }

@@ -49,8 +49,8 @@ float roundUpToFloat(double t) {
 /// The intersect callback's lane loop for one kind of solid (the dispatch is hoisted out
 /// of the loop).
 template <SolidKind K>
-void intersectLanes(const RTCIntersectFunctionNArguments* args, const SolidGeometry& solid,
-                    const detail::ExactRayContext& exact, const Eigen::Vector3d& ol) {
+void intersectLanesScalar(const RTCIntersectFunctionNArguments* args, const SolidGeometry& solid,
+                          const detail::ExactRayContext& exact, const Eigen::Vector3d& ol) {
   const unsigned n = args->N;
   RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, n);
   RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, n);
@@ -71,6 +71,42 @@ void intersectLanes(const RTCIntersectFunctionNArguments* args, const SolidGeome
   }
 }
 
+/// Planes cover most pixels: their full 16-lane packets take a branch-free lane loop the
+/// compiler vectorises, with the same arithmetic as the scalar path.
+void intersectPlanePacket16(const RTCIntersectFunctionNArguments* args, const SolidGeometry& solid,
+                            const detail::ExactRayContext& exact, const Eigen::Vector3d& ol) {
+  constexpr unsigned kN = 16;
+  RTCRayN* ray = RTCRayHitN_RayN(args->rayhit, kN);
+  alignas(64) double dx[kN], dy[kN], dz[kN], t_near[kN], t_best[kN], t[kN];
+  for (unsigned i = 0; i < kN; ++i) {
+    const bool active = args->valid[i] == -1;
+    const unsigned id = active ? RTCRayN_id(ray, kN, i) : 0;  // inactive ids may be junk
+    dx[i] = exact.dir_x[id];
+    dy[i] = exact.dir_y[id];
+    dz[i] = exact.dir_z[id];
+    t_best[i] = active ? exact.t_exact[id] : -kInf;
+    t_near[i] = RTCRayN_tnear(ray, kN, i);
+  }
+  const Eigen::Matrix3d& R = solid.R_base_solid;
+  const double hx = solid.shape.x();
+  const double hy = solid.shape.y();
+  for (unsigned i = 0; i < kN; ++i) {
+    double lx, ly, lz;
+    detail::rotateToSolid(R, dx[i], dy[i], dz[i], lx, ly, lz);
+    t[i] = detail::intersectPlaneLocal(hx, hy, ol.x(), ol.y(), ol.z(), lx, ly, lz, t_near[i],
+                                       t_best[i]);
+  }
+  RTCHitN* hit = RTCRayHitN_HitN(args->rayhit, kN);
+  for (unsigned i = 0; i < kN; ++i) {
+    if (!(t[i] < t_best[i])) continue;
+    exact.t_exact[RTCRayN_id(ray, kN, i)] = t[i];
+    RTCRayN_tfar(ray, kN, i) = roundUpToFloat(t[i]);
+    RTCHitN_primID(hit, kN, i) = args->primID;
+    RTCHitN_geomID(hit, kN, i) = args->geomID;
+    RTCHitN_instID(hit, kN, i, 0) = args->context->instID[0];
+  }
+}
+
 void solidIntersectCallback(const RTCIntersectFunctionNArguments* args) {
   const auto& solid = *static_cast<const SolidGeometry*>(args->geometryUserPtr);
   const auto& exact = *reinterpret_cast<const detail::ExactRayContext*>(args->context);
@@ -79,16 +115,20 @@ void solidIntersectCallback(const RTCIntersectFunctionNArguments* args) {
                                  : detail::toSolidFrame(solid, exact.origin_base);
   switch (solid.kind) {
     case SolidKind::kPlane:
-      intersectLanes<SolidKind::kPlane>(args, solid, exact, ol);
+      if (args->N == 16) {
+        intersectPlanePacket16(args, solid, exact, ol);
+      } else {
+        intersectLanesScalar<SolidKind::kPlane>(args, solid, exact, ol);
+      }
       break;
     case SolidKind::kBox:
-      intersectLanes<SolidKind::kBox>(args, solid, exact, ol);
+      intersectLanesScalar<SolidKind::kBox>(args, solid, exact, ol);
       break;
     case SolidKind::kSphere:
-      intersectLanes<SolidKind::kSphere>(args, solid, exact, ol);
+      intersectLanesScalar<SolidKind::kSphere>(args, solid, exact, ol);
       break;
     case SolidKind::kCapsule:
-      intersectLanes<SolidKind::kCapsule>(args, solid, exact, ol);
+      intersectLanesScalar<SolidKind::kCapsule>(args, solid, exact, ol);
       break;
   }
 }

@@ -48,6 +48,27 @@ inline double intersectSphere(const Eigen::Vector3d& o, const Eigen::Vector3d& d
   return kInf;
 }
 
+/// The rectangle |x| ≤ hx, |y| ≤ hy of the plane z = 0, hit by the local ray ol + t·dl
+/// with t in [t_min, t_max]: t or +inf. Branch-free so that lane loops vectorise; a ray
+/// parallel to the plane gives an infinite or NaN t and fails the tests.
+inline double intersectPlaneLocal(double hx, double hy, double olx, double oly, double olz,
+                                  double dlx, double dly, double dlz, double t_min,
+                                  double t_max) noexcept {
+  const double t = -olz / dlz;
+  const double x = olx + t * dlx;
+  const double y = oly + t * dly;
+  const bool hit = (t >= t_min) & (t <= t_max) & (std::abs(x) <= hx) & (std::abs(y) <= hy);
+  return hit ? t : kInf;
+}
+
+/// R^T·d written out, so that every path computing a local direction rounds identically.
+inline void rotateToSolid(const Eigen::Matrix3d& R, double dx, double dy, double dz, double& lx,
+                          double& ly, double& lz) noexcept {
+  lx = R(0, 0) * dx + R(1, 0) * dy + R(2, 0) * dz;
+  ly = R(0, 1) * dx + R(1, 1) * dy + R(2, 1) * dz;
+  lz = R(0, 2) * dx + R(1, 2) * dy + R(2, 2) * dz;
+}
+
 /// Ray parameter of the first hit with a solid of kind K in [t_min, t_max], or +inf, for a
 /// ray given in the solid's frame (`ol`, `dl`; for spheres the frame is the base frame
 /// shifted to the centre). Rays starting inside a box or sphere hit its inside; capsules
@@ -58,12 +79,8 @@ inline double intersectLocal(const SolidGeometry& s, const Eigen::Vector3d& ol,
   if constexpr (K == SolidKind::kSphere) {
     return intersectSphere(ol, dl, Eigen::Vector3d::Zero(), s.shape.x(), t_min, t_max);
   } else if constexpr (K == SolidKind::kPlane) {
-    if (dl.z() == 0.0) return kInf;
-    const double t = -ol.z() / dl.z();
-    if (!(t >= t_min && t <= t_max)) return kInf;
-    const double x = ol.x() + t * dl.x();
-    const double y = ol.y() + t * dl.y();
-    return (std::abs(x) <= s.shape.x() && std::abs(y) <= s.shape.y()) ? t : kInf;
+    return intersectPlaneLocal(s.shape.x(), s.shape.y(), ol.x(), ol.y(), ol.z(), dl.x(), dl.y(),
+                               dl.z(), t_min, t_max);
   } else if constexpr (K == SolidKind::kBox) {
     double t_enter = -kInf;
     double t_exit = kInf;
@@ -132,7 +149,10 @@ inline Eigen::Vector3d toSolidFrame(const SolidGeometry& s, const Eigen::Vector3
 /// A base-frame direction in the frame `intersectSolidLocal` expects.
 inline Eigen::Vector3d directionToSolidFrame(const SolidGeometry& s,
                                              const Eigen::Vector3d& d) noexcept {
-  return s.kind == SolidKind::kSphere ? d : Eigen::Vector3d(s.R_base_solid.transpose() * d);
+  if (s.kind == SolidKind::kSphere) return d;
+  Eigen::Vector3d l;
+  rotateToSolid(s.R_base_solid, d.x(), d.y(), d.z(), l.x(), l.y(), l.z());
+  return l;
 }
 
 /// Ray parameter of the first hit of the base-frame ray o + t·d with `solid` in
