@@ -41,7 +41,8 @@ using Cloud = pcl::PointCloud<pcl::PointXYZ>;
 // The synthetic frame: a Kinect V2 depth camera (512×424, fx = fy = 365.5) 2 m from the
 // robot base, looking at a table with boxes and balls in front of a wall. Depth noise grows
 // with the square of the depth; pixels on depth edges become flying pixels between the two
-// surfaces, and a few per cent of all pixels are scattered in front of their surface.
+// surfaces, a few per cent of all pixels are scattered in front of their surface and 2 %
+// have no depth at all.
 
 struct Ray {
   Eigen::Vector3d origin;
@@ -140,7 +141,9 @@ SyntheticFrame makeKinectFrame(std::size_t target_points) {
     for (int u = 0; u < w; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * w + u;
       double d = depth[i];
-      if (d <= 0.5 || d > 4.5) {  // the Kinect V2 range
+      // Outside the Kinect V2 range, or one of the sensor's scattered holes (dark or shiny
+      // surfaces): no depth.
+      if (d <= 0.5 || d > 4.5 || uni(rng) < 0.02) {
         f.points.x[i] = f.points.y[i] = f.points.z[i] = nan;
         continue;
       }
@@ -178,7 +181,10 @@ Cloud::Ptr toPcl(const PointsSoA& p) {
   return cloud;
 }
 
+// Median wall time of `runs` calls after one untimed warm-up call (first-touch page faults
+// and allocator growth are not what is being compared).
 double medianMs(int runs, const std::function<void()>& fn) {
+  fn();
   std::vector<double> ms;
   for (int r = 0; r < runs; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
@@ -315,12 +321,16 @@ int main(int argc, char** argv) {
 
   std::printf("synthetic Kinect V2 frame %dx%d: %zu pixels, %zu without depth, %zu within 1.5 m\n",
               frame.width, frame.height, crop.input, crop.non_finite, crop.kept);
-  std::printf("median of %d runs, one thread unless noted\n\n", runs);
+  std::printf(
+      "wall time, median of %d runs (SOR) or %d runs (the others) after a warm-up run;\n"
+      "one thread unless noted\n\n",
+      runs, 3 * runs);
 
   std::vector<Row> rows;
-  rows.push_back(compareCropBox(frame, full, runs));
-  rows.push_back(compareVoxelGrid(cropped, cropped_pcl, 0.05f, runs));
-  rows.push_back(compareVoxelGrid(cropped, cropped_pcl, 0.01f, runs));
+  // The millisecond filters get three times the runs: one preemption moves them most.
+  rows.push_back(compareCropBox(frame, full, 3 * runs));
+  rows.push_back(compareVoxelGrid(cropped, cropped_pcl, 0.05f, 3 * runs));
+  rows.push_back(compareVoxelGrid(cropped, cropped_pcl, 0.01f, 3 * runs));
   const auto [sor_serial, sor_parallel] = compareOutlierRemoval(cropped, cropped_pcl, runs);
   rows.push_back(sor_serial);
   rows.push_back(sor_parallel);

@@ -1,6 +1,6 @@
 #include "dangermap/kernels/transform_crop.hpp"
 
-#include <array>
+#include <algorithm>
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
@@ -274,9 +274,15 @@ CropStats transformCropBlocks(const PointsSoA& in, const Eigen::Isometry3f& T_ba
   CropStats stats;
   stats.input = n;
   if (n == 0) return stats;
-  // Reserve for the worst case so that appending never reallocates inside the loop.
-  out.reserve(out.size() + n);
-  if (kept_index != nullptr) kept_index->reserve(kept_index->size() + n);
+  // Room for the worst case, so that appending never reallocates inside the loop; growth
+  // stays geometric for callers that append many frames to one output.
+  const auto reserveFor = [n](auto& v) {
+    if (v.capacity() < v.size() + n) v.reserve(std::max(v.size() + n, 2 * v.capacity()));
+  };
+  reserveFor(out.x);
+  reserveFor(out.y);
+  reserveFor(out.z);
+  if (kept_index != nullptr) reserveFor(*kept_index);
   BlockBuffers buf;
   for (std::size_t first = 0; first < n; first += kBlock) {
     const std::size_t m = std::min(kBlock, n - first);

@@ -208,17 +208,18 @@ struct LeafSum {
   double x = 0.0, y = 0.0, z = 0.0;
   std::uint32_t count = 0;
 
-  void add(const PointsSoA& in, std::size_t i) {
-    x += in.x[i];
-    y += in.y[i];
-    z += in.z[i];
+  void add(float px, float py, float pz) {
+    x += px;
+    y += py;
+    z += pz;
     ++count;
   }
 };
 
 void emit(const LeafSum& s, PointsSoA& out) {
-  out.push_back(static_cast<float>(s.x / s.count), static_cast<float>(s.y / s.count),
-                static_cast<float>(s.z / s.count));
+  const double inv = 1.0 / s.count;
+  out.push_back(static_cast<float>(s.x * inv), static_cast<float>(s.y * inv),
+                static_cast<float>(s.z * inv));
 }
 
 // More leaves than 32 bits can number (points spread over up to ±2^30 leaves per axis):
@@ -241,7 +242,10 @@ void downsampleHuge(const PointsSoA& in, float inv, std::uint32_t min_points, Po
     while (last < leaves.size() && same(last)) ++last;
     if (last - first >= min_points) {
       LeafSum acc;
-      for (std::size_t j = first; j < last; ++j) acc.add(in, std::get<3>(leaves[j]));
+      for (std::size_t j = first; j < last; ++j) {
+        const std::uint32_t i = std::get<3>(leaves[j]);
+        acc.add(in.x[i], in.y[i], in.z[i]);
+      }
       emit(acc, out);
     }
     first = last;
@@ -306,11 +310,25 @@ void downsample(const PointsSoA& in, const VoxelDownsampleParams& params, bool s
       s = s >= min_points ? kept++ : kDropped;
     }
     std::vector<LeafSum> sums(kept);
+    // Consecutive points tend to share a leaf: keep its running sums in registers (still
+    // adding in input order) instead of through memory.
+    LeafSum acc;
+    std::uint32_t current = kDropped;
+    const float* px = in.x.data();
+    const float* py = in.y.data();
+    const float* pz = in.z.data();
     for (std::size_t i = 0; i < n; ++i) {
       if (lin[i] == kInvalid) continue;
       const std::uint32_t s = slot[lin[i]];
-      if (s != kDropped) sums[s].add(in, i);
+      if (s == kDropped) continue;
+      if (s != current) {
+        if (current != kDropped) sums[current] = acc;
+        current = s;
+        acc = sums[s];
+      }
+      acc.add(px[i], py[i], pz[i]);
     }
+    if (current != kDropped) sums[current] = acc;
     out.reserve(kept);
     for (const LeafSum& s : sums) emit(s, out);
     return;
@@ -325,13 +343,23 @@ void downsample(const PointsSoA& in, const VoxelDownsampleParams& params, bool s
   int bits = 0;
   for (std::uint64_t v = cells - 1; v != 0; v >>= 1) ++bits;
   radixSort(packed.get(), m, 32, bits);
+  // Interleaved copy of the points, so that summing a leaf gathers one cache line per point.
+  auto xyz = uninitialised<float>(4 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    xyz[4 * i] = in.x[i];
+    xyz[4 * i + 1] = in.y[i];
+    xyz[4 * i + 2] = in.z[i];
+  }
   for (std::size_t first = 0; first < m;) {
     const std::uint64_t leaf = packed[first] >> 32;
     std::size_t last = first + 1;
     while (last < m && packed[last] >> 32 == leaf) ++last;
     if (last - first >= min_points) {
       LeafSum acc;
-      for (std::size_t j = first; j < last; ++j) acc.add(in, packed[j] & 0xFFFFFFFFu);
+      for (std::size_t j = first; j < last; ++j) {
+        const float* p = &xyz[4 * (packed[j] & 0xFFFFFFFFu)];
+        acc.add(p[0], p[1], p[2]);
+      }
       emit(acc, out);
     }
     first = last;
@@ -359,7 +387,7 @@ void voxelDownsampleReference(const PointsSoA& in, const VoxelDownsampleParams& 
   for (std::size_t i = 0; i < in.size(); ++i) {
     const float x = in.x[i], y = in.y[i], z = in.z[i];
     if (!finite3(x, y, z)) continue;
-    leaves[{leafIndex(z, inv), leafIndex(y, inv), leafIndex(x, inv)}].add(in, i);
+    leaves[{leafIndex(z, inv), leafIndex(y, inv), leafIndex(x, inv)}].add(x, y, z);
   }
   for (const auto& [key, acc] : leaves) {
     if (acc.count >= params.min_points_per_voxel) emit(acc, out);

@@ -627,6 +627,24 @@ TEST(OutlierRemovalTest, ExactDuplicateClustersBesideSparsePoints) {
   }
 }
 
+TEST(OutlierRemovalTest, FarPointsStretchTheGrid) {
+  // A dense cloud and a few points a kilometre away: the grid is much larger than the
+  // cloud (rows found by binary search, far points certified by scans of all cells).
+  PointsSoA in = noisySurfaces(4000, 0.02, 40);
+  in.push_back(1000.0f, -800.0f, 300.0f);
+  in.push_back(1000.5f, -800.0f, 300.0f);
+  in.push_back(-900.0f, 950.0f, -20.0f);
+  for (const int k : {1, 4, 20}) {
+    OutlierRemovalParams params;
+    params.mean_k = k;
+    std::vector<std::uint8_t> fast, ref;
+    statisticalOutlierMask(in, params, fast);
+    statisticalOutlierMaskReference(in, params, ref);
+    EXPECT_EQ(fast, ref) << "k " << k;
+    EXPECT_EQ(removedSet(fast), pclRemoved(in, k, 1.0)) << "k " << k;
+  }
+}
+
 TEST(OutlierRemovalTest, SmallCloudsAndNonFinitePoints) {
   OutlierRemovalParams params;
   params.mean_k = 5;
