@@ -97,7 +97,8 @@ struct Integrator::Scratch {
   std::uint32_t generation = 0;
   tbb::enumerable_thread_specific<std::vector<std::uint32_t>> local_hits;
   tbb::enumerable_thread_specific<std::vector<VoxelKey>> local_keys;
-  std::vector<float> px_x, px_y, px_z;  // projective: ray end per pixel, NaN = none
+  std::vector<float> px_depth;          // projective: camera depth of the ray end, -1 = none
+  std::vector<std::uint32_t> px_index;  // projective: the pixel's ray end in `all`
   // Fused voxelisation (downsample at the map resolution, centroid outlier test).
   std::vector<std::uint32_t> slot;  // per workspace cell: index into voxels
   std::vector<VoxelKey> voxels;     // unique workspace voxels of the frame
@@ -178,7 +179,7 @@ inline std::uint64_t packKey(const VoxelKey& k) {
 // test, the occupied keys and the ray list. See PreprocessConfig for the semantics.
 void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const WorkspaceIndex& ws,
                    const Eigen::Vector3f& origin, std::uint32_t gen, double inv_res, double res,
-                   FrameStats& st, FrameUpdate& u) {
+                   bool build_rays, FrameStats& st, FrameUpdate& u) {
   const auto& pre = cfg.preprocess;
   const bool exact = cfg.ray_mode == RayMode::kExact;
   const bool centroids = pre.downsample;
@@ -300,7 +301,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       continue;
     }
     ++st.cropped;
-    if (!pre.cropped_points_clear_space) continue;
+    if (!pre.cropped_points_clear_space || !build_rays) continue;
     if (exact) {
       s.pass.push_back(X[i], Y[i], Z[i]);
       continue;
@@ -358,7 +359,18 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
         }
       }
       const int take = std::min(found, k_nn);
-      std::partial_sort(d2, d2 + take, d2 + found);
+      // Insertion sort: at most 26 values, and only the smallest `take` matter.
+      for (int a = 1; a < found; ++a) {
+        const float v2 = d2[a];
+        int b = std::min(a, take);
+        if (b == take && !(v2 < d2[take - 1])) continue;
+        if (b == take) --b;
+        while (b > 0 && d2[b - 1] > v2) {
+          d2[b] = d2[b - 1];
+          --b;
+        }
+        d2[b] = v2;
+      }
       double sum = 0.0;
       for (int q = 0; q < take; ++q) sum += std::min(std::sqrt(d2[q]), cap);
       sum += static_cast<double>(k_nn - take) * cap;
@@ -393,6 +405,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   for (std::size_t j = 0; j < nv; ++j) {
     if (!s.keep[j]) continue;
     u.occupied.push_back(s.voxels[j]);
+    if (!build_rays) continue;
     if (exact && !centroids) continue;  // one ray per point below
     if (exact) {
       s.ray_end.push_back(s.sum_x[j], s.sum_y[j], s.sum_z[j]);
@@ -401,6 +414,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       s.ray_end.push_back(e.x(), e.y(), e.z());
     }
   }
+  if (!build_rays) return;
   if (exact && !centroids) {
     s.ray_end.x.insert(s.ray_end.x.end(), s.inside.x.begin(), s.inside.x.end());
     s.ray_end.y.insert(s.ray_end.y.end(), s.inside.y.begin(), s.inside.y.end());
@@ -449,15 +463,15 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   const Eigen::Isometry3f T = f.T_base_cam.cast<float>();
   const Eigen::Vector3f origin = T.translation();
 
-  // Choose the backend now: projective needs one ray per pixel.
+  // Choose the backend now. Projective needs an organised frame with intrinsics; it casts
+  // one ray per valid pixel whatever the ray mode (see FreeSpaceBackend::kProjective).
   const bool per_pixel =
       f.organised && f.camera.fx > 0.0 && f.camera.width > 0 &&
-      static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size() &&
-      config_.ray_mode == RayMode::kExact && !pre.downsample &&
-      pre.outlier_stage != OutlierStage::kAfterDownsample && ws.valid();
+      static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size() && ws.valid();
   FreeSpaceBackend backend = config_.backend;
   if (backend == FreeSpaceBackend::kAuto) {
-    backend = per_pixel ? FreeSpaceBackend::kProjective : FreeSpaceBackend::kDda;
+    backend = per_pixel ? FreeSpaceBackend::kProjective
+                        : (ws.valid() ? FreeSpaceBackend::kEmbree : FreeSpaceBackend::kDda);
   }
   if (backend == FreeSpaceBackend::kProjective && !per_pixel) backend = FreeSpaceBackend::kDda;
   if (backend == FreeSpaceBackend::kEmbree && !ws.valid()) backend = FreeSpaceBackend::kDda;
@@ -497,11 +511,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   // The fused path: one pass classifies, keys and deduplicates (and, when downsampling at the
   // map resolution, accumulates leaf centroids) through the workspace's direct-mapped cells.
   const bool fused =
-      ws.valid() && !track_pixels && max_range < 0.0 &&
-      pre.outlier_stage != OutlierStage::kBeforeDownsample &&
+      ws.valid() && max_range < 0.0 && pre.outlier_stage != OutlierStage::kBeforeDownsample &&
       (!pre.downsample || std::abs(pre.downsample_leaf_m - config_.map.resolution_m) < 1e-9);
   if (fused) {
-    fusedVoxelize(config_, s, ws, origin, gen, inv_res, res, st, u);
+    fusedVoxelize(config_, s, ws, origin, gen, inv_res, res, !track_pixels, st, u);
   } else {
     // 2. Split into workspace points (endpoints) and pass-through points (free space only).
     s.inside.clear();
@@ -623,7 +636,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   const std::uint32_t hit_gen = gen + 1;
   st.endpoints = u.occupied.size();
   st.occupied_voxels = u.occupied.size();
-  st.rays = s.ray_end.size();
+  st.rays = track_pixels ? s.all.size() : s.ray_end.size();
   st.preprocess_ms = msSince(t0);
 
   // 5. Free space: which costed voxels did a ray cross?
@@ -711,16 +724,38 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       }
     } else {  // projective
       const std::size_t npx = static_cast<std::size_t>(f.camera.width) * f.camera.height;
-      const float nan = std::numeric_limits<float>::quiet_NaN();
-      s.px_x.assign(npx, nan);
-      s.px_y.assign(npx, nan);
-      s.px_z.assign(npx, nan);
-      for (std::size_t i = 0; i < st.rays; ++i) {
-        const std::uint32_t p = s.ray_pixel[i];
-        s.px_x[p] = s.ray_end.x[i];
-        s.px_y[p] = s.ray_end.y[i];
-        s.px_z[p] = s.ray_end.z[i];
+      // One ray per valid pixel: to its point; cut at max_range; a pixel outside the crop
+      // only when cropped points clear space. Pixels index into s.all; depth -1 = no ray.
+      s.px_depth.assign(npx, -1.0f);
+      s.px_index.resize(npx);
+      const Eigen::Isometry3f T_cam_base_z = T.inverse();
+      const Eigen::Vector3f row_z = T_cam_base_z.linear().row(2).transpose();
+      const float z_offset = T_cam_base_z.translation().z();
+      const bool crop_sphere = pre.crop.radius_m > 0.0f;
+      const float r2 = pre.crop.radius_m * pre.crop.radius_m;
+      std::size_t pixel_rays = 0;
+      for (std::size_t i = 0; i < s.all.size(); ++i) {
+        Eigen::Vector3f e = s.all.point(i);
+        if (!pre.cropped_points_clear_space) {
+          bool in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
+          if (in && pre.crop.use_box) {
+            in = (e.array() >= pre.crop.box_min.array()).all() &&
+                 (e.array() <= pre.crop.box_max.array()).all();
+          }
+          if (!in) continue;
+        }
+        if (max_range >= 0.0 && (e - origin).norm() > max_range) {
+          e = origin + (e - origin).normalized() * static_cast<float>(max_range);
+          s.all.x[i] = e.x();
+          s.all.y[i] = e.y();
+          s.all.z[i] = e.z();
+        }
+        const std::uint32_t p = s.all_pixel[i];
+        s.px_index[p] = static_cast<std::uint32_t>(i);
+        s.px_depth[p] = row_z.dot(e) + z_offset;  // camera-frame depth of the ray's end
+        ++pixel_rays;
       }
+      st.rays = pixel_rays;
       s.box_keys.clear();
       map_.forEachCosted([&](const VoxelKey& k, float) {
         if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
@@ -742,11 +777,13 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
               float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
               bool behind = false, all_behind = true;
+              float zmin = std::numeric_limits<float>::infinity();
               for (int corner = 0; corner < 8; ++corner) {
                 const Eigen::Vector3f p((corner & 1) ? hi.x() : lo.x(),
                                         (corner & 2) ? hi.y() : lo.y(),
                                         (corner & 4) ? hi.z() : lo.z());
                 const Eigen::Vector3f q = T_cam_base * p;
+                zmin = std::min(zmin, q.z());
                 if (q.z() <= 1e-4f) {
                   behind = true;
                   continue;
@@ -770,9 +807,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               for (int v = v0; v <= v1 && !found; ++v) {
                 for (int uu = u0; uu <= u1; ++uu) {
                   const std::size_t p = static_cast<std::size_t>(v) * W + uu;
-                  const float ex = s.px_x[p];
-                  if (std::isnan(ex)) continue;
-                  const Eigen::Vector3f e(ex, s.px_y[p], s.px_z[p]);
+                  // A ray that ends before the box's nearest depth cannot cross it.
+                  if (!(s.px_depth[p] >= zmin)) continue;
+                  const std::uint32_t ray = s.px_index[p];
+                  const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
                   if (!segmentCrossesBox(origin, e, lo, hi)) continue;
                   if (kernels::pointToKey(e.cast<double>(), inv_res) == k) continue;
                   found = true;

@@ -354,3 +354,58 @@ TEST(IntegratorConfig, InvalidConfigThrows) {
 
 }  // namespace
 }  // namespace dangermap
+
+namespace dangermap {
+namespace {
+
+// The default pipeline (downsample at the map resolution fused with the voxel pass, centroid
+// outlier test): isolated flying points are not occupied; surfaces are.
+TEST(IntegratorDefaultPipeline, CentroidOutlierTestDropsIsolatedPoints) {
+  IntegratorConfig cfg;  // defaults: downsample, outliers after downsample, discretized
+  cfg.num_threads = 1;
+  Integrator integ(cfg);
+  Frame f = cameraFrame(0.0, 0, testing::defaultBoxes(), {1.8, 0.9, 1.2}, 200, 160);
+  // Replace a few pixels by isolated points hanging in the air, 30 cm apart.
+  std::vector<VoxelKey> lonely;
+  const Eigen::Isometry3d T_cam_base = f.T_base_cam.inverse();
+  for (int i = 0; i < 6; ++i) {
+    const Eigen::Vector3d p_base(0.9 - 0.3 * i, -0.8 + 0.3 * i, 0.9 + 0.05 * i);
+    const Eigen::Vector3f q = (T_cam_base * p_base).cast<float>();
+    const std::size_t pixel = 1000 + 3000 * i;
+    f.points.x[pixel] = q.x();
+    f.points.y[pixel] = q.y();
+    f.points.z[pixel] = q.z();
+    lonely.push_back(integ.map().keyOf(f.T_base_cam * q.cast<double>()));
+  }
+  const auto st = integ.integrate(f);
+  ASSERT_EQ(st.status, FrameStatus::kIntegrated);
+  EXPECT_GE(st.outliers, lonely.size());
+  for (const auto& k : lonely) EXPECT_FLOAT_EQ(integ.map().cost(k), 0.0f) << k.x;
+  // The table top and pillar are there.
+  EXPECT_FLOAT_EQ(integ.map().costAt({0.45, -0.05, 0.34}), 0.999f);
+  EXPECT_FLOAT_EQ(integ.map().costAt({-0.36, 0.45, 0.5}), 0.999f);
+  // Few surface voxels are lost.
+  EXPECT_LT(st.outliers, st.occupied_voxels / 20 + lonely.size());
+}
+
+// The default pipeline on organised frames clears space with every pixel (projective).
+TEST(IntegratorDefaultPipeline, MovingObstacleLeavesADecayingTrail) {
+  IntegratorConfig cfg;
+  Integrator integ(cfg);
+  const auto frames = movingObstacleSequence();
+  for (const auto& f : frames) {
+    const auto st = integ.integrate(f);
+    EXPECT_EQ(st.backend, FreeSpaceBackend::kProjective);
+  }
+  // Where the obstacle started: costed, decayed below 0.999, not occupied now.
+  const VoxelKey start = integ.map().keyOf({-0.025, -0.55, 0.2});  // the floor shows behind it
+  const float c = integ.map().cost(start);
+  EXPECT_GT(c, 0.5f);
+  EXPECT_LT(c, 0.999f);
+  EXPECT_FALSE(integ.map().isOccupiedNow(start));
+  // Where it is now: occupied.
+  EXPECT_FLOAT_EQ(integ.map().costAt({-0.025, -0.6 + 0.15 * 7 + 0.05, 0.5}), 0.999f);
+}
+
+}  // namespace
+}  // namespace dangermap

@@ -28,10 +28,13 @@ struct MapConfig {
 
 /// How the observed-free voxels of a frame are found.
 enum class FreeSpaceBackend {
-  kAuto,        ///< the fastest backend valid for the frame (projective when organised)
+  kAuto,        ///< the fastest valid: projective for organised frames with intrinsics,
+                ///< else Embree (DDA without a workspace crop)
   kDda,         ///< exact 3D-DDA per ray, OctoMap computeRayKeys semantics
-  kEmbree,      ///< rays against an Embree BVH of the costed voxels
-  kProjective,  ///< costed voxels projected into the organised depth image
+  kEmbree,      ///< rays against an Embree BVH of the costed voxels (same voxels as DDA)
+  kProjective,  ///< costed voxels projected into the organised depth image and tested
+                ///< against the rays of the pixels they cover: one ray per valid pixel
+                ///< (exact-mode free space) whatever the ray mode; organised frames only
 };
 
 /// Which rays are cast.
@@ -53,7 +56,7 @@ struct PreprocessConfig {
   bool downsample = true;           ///< voxel-grid downsample to centroids
   float downsample_leaf_m = 0.05f;  ///< leaf size (defaults to the voxel size)
   OutlierStage outlier_stage = OutlierStage::kAfterDownsample;  ///< see OutlierStage
-  kernels::OutlierRemovalParams outliers{8, 2.0};               ///< k neighbours, σ multiplier
+  kernels::OutlierRemovalParams outliers{8, 3.0};               ///< k neighbours, σ multiplier
   bool cropped_points_clear_space = true;  ///< rays to points outside the crop still clear
                                            ///< free space (their endpoints are not occupied)
   void validate() const;
