@@ -99,6 +99,7 @@ struct Integrator::Scratch {
   tbb::enumerable_thread_specific<std::vector<VoxelKey>> local_keys;
   std::vector<float> px_depth;          // projective: camera depth of the ray end, -1 = none
   std::vector<std::uint32_t> px_index;  // projective: the pixel's ray end in `all`
+  std::vector<float> tile_depth;        // projective: deepest ray end per 8×8 pixel tile
   // Fused voxelisation (downsample at the map resolution, centroid outlier test).
   std::vector<std::uint32_t> slot;  // per workspace cell: index into voxels
   std::vector<VoxelKey> voxels;     // unique workspace voxels of the frame
@@ -756,6 +757,18 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         ++pixel_rays;
       }
       st.rays = pixel_rays;
+      // Deepest ray end per 8×8 tile of pixels.
+      constexpr int kTileShift = 3;
+      const int tiles_w = (f.camera.width + 7) >> kTileShift;
+      const int tiles_h = (f.camera.height + 7) >> kTileShift;
+      s.tile_depth.assign(static_cast<std::size_t>(tiles_w) * tiles_h, -1.0f);
+      for (int v = 0; v < f.camera.height; ++v) {
+        float* row = s.tile_depth.data() + static_cast<std::size_t>(v >> kTileShift) * tiles_w;
+        const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * f.camera.width;
+        for (int uu = 0; uu < f.camera.width; ++uu) {
+          row[uu >> kTileShift] = std::max(row[uu >> kTileShift], d[uu]);
+        }
+      }
       s.box_keys.clear();
       map_.forEachCosted([&](const VoxelKey& k, float) {
         if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
@@ -803,18 +816,30 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                 v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
                 v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
               }
+              // A ray that ends before the box's nearest depth cannot cross it: whole tiles
+              // are skipped on their deepest ray, then pixels on their own depth.
               bool found = false;
-              for (int v = v0; v <= v1 && !found; ++v) {
-                for (int uu = u0; uu <= u1; ++uu) {
-                  const std::size_t p = static_cast<std::size_t>(v) * W + uu;
-                  // A ray that ends before the box's nearest depth cannot cross it.
-                  if (!(s.px_depth[p] >= zmin)) continue;
-                  const std::uint32_t ray = s.px_index[p];
-                  const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-                  if (!segmentCrossesBox(origin, e, lo, hi)) continue;
-                  if (kernels::pointToKey(e.cast<double>(), inv_res) == k) continue;
-                  found = true;
-                  break;
+              for (int tv = v0 >> kTileShift; tv <= (v1 >> kTileShift) && !found; ++tv) {
+                for (int tu = u0 >> kTileShift; tu <= (u1 >> kTileShift) && !found; ++tu) {
+                  if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zmin)) {
+                    continue;
+                  }
+                  const int va = std::max(v0, tv << kTileShift);
+                  const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
+                  const int ua = std::max(u0, tu << kTileShift);
+                  const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
+                  for (int v = va; v <= vb && !found; ++v) {
+                    for (int uu = ua; uu <= ub; ++uu) {
+                      const std::size_t p = static_cast<std::size_t>(v) * W + uu;
+                      if (!(s.px_depth[p] >= zmin)) continue;
+                      const std::uint32_t ray = s.px_index[p];
+                      const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+                      if (!segmentCrossesBox(origin, e, lo, hi)) continue;
+                      if (kernels::pointToKey(e.cast<double>(), inv_res) == k) continue;
+                      found = true;
+                      break;
+                    }
+                  }
                 }
               }
               if (found) s.crossed[b] = 1;
