@@ -283,8 +283,9 @@ double pointWeightedOccupancy(const CellGrid& g) {
   return sum / static_cast<double>(g.pointCount());
 }
 
-// Picks the cell edge so that a cell holds about half the neighbours a query needs, which
-// makes the k-th neighbour of most points fall inside the 3×3×3 block around its cell.
+// Picks the cell edge so that a point's own cell holds about kPointsPerCellPerNeighbour·(k+1)
+// points (measured, then rescaled up to three times), which makes the 3×3×3 block around
+// its cell certify the neighbours of most points.
 void buildGridForK(const PointsSoA& in, const std::vector<std::uint32_t>& finite, int k,
                    CellGrid& g) {
   const Bounds b = boundsOf(in, finite);
@@ -521,11 +522,11 @@ void gatherBall(const CellGrid& g, float qx, float qy, float qz, double radius, 
 
 // The k + 1 nearest of q among the candidates of `s`, if block `b` certifies them: then
 // writes the mean distance, updates `hint_d2` to the (k+1)-th squared distance and returns
-// true. Candidates are first filtered with twice the hint (the previous point's (k+1)-th
-// distance, usually close), which keeps the selection small; any threshold at or below the
-// certified one is exact as long as k + 1 candidates pass it. When the block does not
-// certify and `estimate` is set, kth_d2 receives an upper bound of the true (k+1)-th squared
-// distance (the (k+1)-th among the candidates; inf when there are too few).
+// true. Candidates are first filtered with a threshold just above the hint (the previous
+// point's (k+1)-th squared distance, usually close), which keeps the selection small; any
+// threshold at or below the certified one is exact as long as k + 1 candidates pass it. When the
+// block does not certify and `estimate` is set, kth_d2 receives an upper bound of the true (k+1)-th
+// squared distance (the (k+1)-th among the candidates; inf when there are too few).
 bool meanDistanceInBlock(const CellGrid& g, const Block& b, Scratch& s, float qx, float qy,
                          float qz, int k, bool estimate, float& hint_d2, float& mean,
                          float& kth_d2) {
