@@ -50,6 +50,7 @@ function(dangermap_add_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   dangermap_set_target_properties(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+  # Tests are listed when ctest runs (not at build time), so a build never executes them.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 DISCOVERY_MODE PRE_TEST
     PROPERTIES ENVIRONMENT "DANGERMAP_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endfunction()

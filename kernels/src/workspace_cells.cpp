@@ -13,10 +13,15 @@ inline std::int32_t floorToInt(double v) {
 
 }  // namespace
 
-// Written branch-free so that the loop vectorises; cloned for AVX2 at load time.
-__attribute__((target_clones("avx2", "default"))) void workspaceCells(
-    const float* x, const float* y, const float* z, std::size_t n, const WorkspaceCellParams& p,
-    std::uint32_t* cell) noexcept {
+namespace {
+
+// Branch-free so that the loop vectorises; instantiated twice below (AVX2 and baseline) and
+// chosen at run time. A manual dispatch rather than target_clones: ifunc resolvers run
+// before the sanitizer runtimes initialise.
+template <int kVariant>
+inline __attribute__((always_inline)) void cellsLoop(const float* x, const float* y, const float* z,
+                                                     std::size_t n, const WorkspaceCellParams& p,
+                                                     std::uint32_t* cell) noexcept {
   const float cx = p.center[0], cy = p.center[1], cz = p.center[2];
   const float r2 = p.radius2;
   const bool sphere = r2 > 0.0f;
@@ -37,6 +42,36 @@ __attribute__((target_clones("avx2", "default"))) void workspaceCells(
     const auto uz = static_cast<std::uint32_t>(floorToInt(inv * static_cast<double>(pz)) - lz);
     const bool in_cube = (ux < nx) & (uy < ny) & (uz < nz);
     cell[i] = (in_sphere & in_box & in_cube) ? ux + nx * (uy + ny * uz) : kNoCell;
+  }
+}
+
+__attribute__((target("avx2"))) void cellsAvx2(const float* x, const float* y, const float* z,
+                                               std::size_t n, const WorkspaceCellParams& p,
+                                               std::uint32_t* cell) noexcept {
+  cellsLoop<1>(x, y, z, n, p, cell);
+}
+
+void cellsBaseline(const float* x, const float* y, const float* z, std::size_t n,
+                   const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
+  cellsLoop<0>(x, y, z, n, p, cell);
+}
+
+bool haveAvx2() noexcept {
+  static const bool have = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") != 0;
+  }();
+  return have;
+}
+
+}  // namespace
+
+void workspaceCells(const float* x, const float* y, const float* z, std::size_t n,
+                    const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
+  if (haveAvx2()) {
+    cellsAvx2(x, y, z, n, p, cell);
+  } else {
+    cellsBaseline(x, y, z, n, p, cell);
   }
 }
 

@@ -298,7 +298,11 @@ TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
 
 TEST(IntegratorSnapshot, ReadersSeeConsistentSnapshotsDuringIntegration) {
   const auto frames = movingObstacleSequence();
-  Integrator integ(plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda));
+  // One integrator thread (TBB runs inline) against one reader thread: what TSan checks here
+  // is the snapshot hand-over, not TBB's own scheduling (TBB is not built for TSan).
+  auto cfg = plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda);
+  cfg.num_threads = 1;
+  Integrator integ(cfg);
   integ.integrate(frames[0]);
   std::atomic<bool> stop{false};
   std::atomic<int> reads{0};
