@@ -7,7 +7,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git
   libeigen3-dev libtbb-dev libembree-dev liboctomap-dev libompl-dev libfcl-dev
   liburdfdom-dev libpcl-dev libyaml-cpp-dev libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libpng-dev libboost-program-options-dev
+  nlohmann-json3-dev libpng-dev libbz2-dev libboost-program-options-dev
   clang-format
 )
 
