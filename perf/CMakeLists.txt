@@ -11,8 +11,31 @@ foreach(src ${BENCH_SOURCES})
   dangermap_set_target_properties(${name})
 endforeach()
 
+# Mapping: OctoMap insertPointCloud against the integrator on the same frames.
+add_executable(compare_mapping compare_mapping.cpp)
+target_link_libraries(compare_mapping PRIVATE dangermap::engine dangermap::hw dangermap::io
+                      dangermap::kernels octomap octomath TBB::tbb nlohmann_json::nlohmann_json)
+target_include_directories(compare_mapping SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+dangermap_set_target_properties(compare_mapping)
+
 # Filters: PCL CropBox, VoxelGrid and StatisticalOutlierRemoval against the point kernels.
 add_executable(compare_filters compare_filters.cpp)
 target_link_libraries(compare_filters PRIVATE dangermap::kernels ${PCL_LIBRARIES})
 target_include_directories(compare_filters SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 dangermap_set_target_properties(compare_filters)
+
+# The comparison programs and benchmarks also run in the test suite, on tiny inputs, so that
+# they cannot rot.
+if(DANGERMAP_BUILD_TESTS)
+  foreach(prog compare_mapping compare_filters)
+    if(TARGET ${prog})
+      add_test(NAME perf_${prog}_tiny COMMAND ${prog} --tiny)
+      set_tests_properties(perf_${prog}_tiny PROPERTIES TIMEOUT 900)
+    endif()
+  endforeach()
+  foreach(src ${BENCH_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_test(NAME perf_${name}_tiny COMMAND ${name} --benchmark_min_time=0.001)
+    set_tests_properties(perf_${name}_tiny PROPERTIES TIMEOUT 900)
+  endforeach()
+endif()

@@ -1,0 +1,344 @@
+// compare_mapping: OctoMap insertPointCloud and dangermap's integrator on the same frames, in
+// one run. Prints a table and, as its last line, a JSON object of the figures.
+//
+// Input: Kinect V2 frames of the built-in simulated rig (the paper's layout, default scene
+// with a moving forearm), cropped to 1.5 m around the base. Both sides get the same base-
+// frame points (dangermap receives the organised camera frame with the cropped pixels set
+// to NaN; OctoMap receives those points transformed by dangermap's own transform kernel, so
+// the floats are identical). Also the real scans that Debian's liboctomap-dev ships.
+
+#include <octomap/OcTree.h>
+#include <tbb/task_arena.h>
+
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "dangermap/engine/integrator.hpp"
+#include "dangermap/hw/sim/rig.hpp"
+#include "dangermap/io/octomap_scans.hpp"
+#include "dangermap/kernels/transform_crop.hpp"
+#include "perf_common.hpp"
+
+using namespace dangermap;
+using engine::FreeSpaceBackend;
+using engine::Integrator;
+using engine::IntegratorConfig;
+using engine::RayMode;
+using kernels::Frame;
+using kernels::VoxelKey;
+using perf::Clock;
+
+namespace {
+
+constexpr float kCropRadius = 1.5f;
+
+struct SharedFrame {
+  Frame frame;                // organised, camera frame, cropped pixels NaN
+  octomap::Pointcloud cloud;  // the same points in the base frame
+  octomap::point3d origin;
+};
+
+SharedFrame share(const Frame& f) {
+  SharedFrame s;
+  s.frame = f;
+  kernels::CropParams crop;
+  crop.radius_m = kCropRadius;
+  kernels::PointsSoA base;
+  std::vector<std::uint32_t> kept;
+  const Eigen::Isometry3f T = f.T_base_cam.cast<float>();
+  kernels::transformCrop(f.points, T, crop, base, &kept);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<std::uint8_t> keep(f.points.size(), 0);
+  for (auto i : kept) keep[i] = 1;
+  for (std::size_t i = 0; i < f.points.size(); ++i) {
+    if (!keep[i]) s.frame.points.x[i] = s.frame.points.y[i] = s.frame.points.z[i] = nan;
+  }
+  for (std::size_t i = 0; i < base.size(); ++i) s.cloud.push_back(base.x[i], base.y[i], base.z[i]);
+  const Eigen::Vector3f o = T.translation();
+  s.origin = octomap::point3d(o.x(), o.y(), o.z());
+  return s;
+}
+
+IntegratorConfig comparisonConfig(RayMode mode, FreeSpaceBackend backend, int threads) {
+  IntegratorConfig c;
+  c.ray_mode = mode;
+  c.backend = backend;
+  c.num_threads = threads;
+  c.preprocess.crop.radius_m = kCropRadius;  // a no-op on these frames; sizes the workspace
+  c.preprocess.downsample = false;
+  c.preprocess.outlier_stage = engine::OutlierStage::kOff;
+  c.preprocess.cropped_points_clear_space = false;  // OctoMap never sees the cropped points
+  return c;
+}
+
+struct Timing {
+  double preprocess_ms = NAN, freespace_ms = NAN, apply_ms = NAN;
+  double median_ms = NAN;
+  double p90_ms = NAN;
+  std::size_t memory_bytes = 0;
+  std::string backend;
+};
+
+Timing timeOctomap(const std::vector<SharedFrame>& frames, bool discretize) {
+  octomap::OcTree tree(0.05);
+  std::vector<double> ms;
+  for (const auto& f : frames) {
+    const auto t0 = Clock::now();
+    tree.insertPointCloud(f.cloud, f.origin, -1.0, false, discretize);
+    ms.push_back(perf::msSince(t0));
+  }
+  Timing t;
+  t.median_ms = perf::median(ms);
+  t.p90_ms = perf::percentile(ms, 0.9);
+  t.memory_bytes = tree.memoryUsage();
+  return t;
+}
+
+Timing timeDangermap(const std::vector<SharedFrame>& frames, RayMode mode, FreeSpaceBackend backend,
+                     int threads) {
+  Integrator integ(comparisonConfig(mode, backend, threads));
+  std::vector<double> ms, pre, fs, ap;
+  std::string used;
+  for (const auto& f : frames) {
+    const auto t0 = Clock::now();
+    const auto st = integ.integrate(f.frame);
+    ms.push_back(perf::msSince(t0));
+    pre.push_back(st.preprocess_ms);
+    fs.push_back(st.freespace_ms);
+    ap.push_back(st.apply_ms);
+    used = engine::toString(st.backend);
+  }
+  Timing t;
+  t.preprocess_ms = perf::median(pre);
+  t.freespace_ms = perf::median(fs);
+  t.apply_ms = perf::median(ap);
+  t.median_ms = perf::median(ms);
+  t.p90_ms = perf::percentile(ms, 0.9);
+  t.memory_bytes = integ.map().memoryBytes();
+  t.backend = used;
+  return t;
+}
+
+std::vector<VoxelKey> toKeys(const octomap::KeySet& set) {
+  std::vector<VoxelKey> v;
+  v.reserve(set.size());
+  for (const auto& k : set) {
+    v.push_back({int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
+                 int(k[2]) - kernels::kOctomapKeyOffset});
+  }
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+std::size_t differences(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
+  std::vector<VoxelKey> d;
+  std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
+  return d.size();
+}
+
+// Agreement of one frame: 1 − |A Δ B| / |B| over occupied and free keys together.
+double agreement(const Frame& ours_frame, const octomap::Pointcloud& cloud,
+                 const octomap::point3d& origin, RayMode mode, const IntegratorConfig& cfg,
+                 std::size_t* diff_out = nullptr) {
+  Integrator integ(cfg);
+  std::vector<VoxelKey> occ, fr;
+  integ.computeUpdateKeys(ours_frame, occ, fr);
+  octomap::OcTree tree(cfg.map.resolution_m);
+  octomap::KeySet free_cells, occupied_cells;
+  if (mode == RayMode::kExact) {
+    tree.computeUpdate(cloud, origin, free_cells, occupied_cells, cfg.max_range_m);
+  } else {
+    tree.computeDiscreteUpdate(cloud, origin, free_cells, occupied_cells, cfg.max_range_m);
+  }
+  const auto ref_occ = toKeys(occupied_cells), ref_free = toKeys(free_cells);
+  const std::size_t d = differences(occ, ref_occ) + differences(fr, ref_free);
+  if (diff_out) *diff_out = d;
+  const double total = double(ref_occ.size() + ref_free.size());
+  return total > 0 ? 1.0 - d / total : 1.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  perf::Args args{argc, argv};
+  if (args.has("--help")) {
+    std::cout << "compare_mapping [--seconds S] [--tiny] [--no-scans]\n"
+                 "  --seconds S  simulated seconds of the rig to use (default 4)\n"
+                 "  --tiny       a very small run for CI (0.4 s, no scans)\n"
+                 "  --no-scans   skip the liboctomap example scans\n";
+    return 0;
+  }
+  const bool tiny = args.has("--tiny");
+  const double seconds = tiny ? 0.4 : args.number("--seconds", 4.0);
+  const bool scans = !tiny && !args.has("--no-scans");
+  nlohmann::json out;
+
+  // ---- Rig frames ------------------------------------------------------------------------
+  std::cerr << "rendering " << seconds << " s of the paper rig...\n";
+  auto rig = hw::sim::SimulatedRig::paper(1);
+  std::vector<Frame> all;
+  rig.framesUntil(seconds, all);
+  std::vector<SharedFrame> kv2;
+  for (const auto& f : all) {
+    if (f.camera_id == 0) kv2.push_back(share(f));
+  }
+  std::size_t pts = 0;
+  for (const auto& f : kv2) pts += f.cloud.size();
+  std::cout << "Kinect V2 frames: " << kv2.size() << ", " << (kv2.empty() ? 0 : pts / kv2.size())
+            << " points per frame after the 1.5 m crop (of " << 512 * 424 << ")\n\n";
+
+  // ---- Timing: OctoMap vs dangermap, one thread -----------------------------------------
+  const Timing oct_exact = timeOctomap(kv2, false);
+  const Timing oct_disc = timeOctomap(kv2, true);
+  struct Row {
+    std::string name;
+    Timing t;
+  };
+  std::vector<Row> rows;
+  std::map<std::string, Timing> ours;
+  for (RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
+    for (FreeSpaceBackend b : {FreeSpaceBackend::kAuto, FreeSpaceBackend::kDda,
+                               FreeSpaceBackend::kEmbree, FreeSpaceBackend::kProjective}) {
+      if (b == FreeSpaceBackend::kProjective && mode == RayMode::kDiscretized) continue;
+      const Timing t = timeDangermap(kv2, mode, b, 1);
+      const std::string name = std::string(engine::toString(mode)) + "/" + engine::toString(b);
+      ours[name] = t;
+    }
+  }
+  const Timing disc1 = ours["discretized/auto"];
+  const Timing exact1 = ours["exact/auto"];
+  const Timing disc2 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 2);
+  const Timing exact2 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 2);
+
+  std::cout << std::fixed << std::setprecision(3);
+  std::cout << "Per Kinect V2 frame, 5 cm, free space + decay, median (p90) ms\n";
+  std::cout << "  OctoMap insertPointCloud discretize=false   " << oct_exact.median_ms << " ("
+            << oct_exact.p90_ms << ")\n";
+  std::cout << "  OctoMap insertPointCloud discretize=true    " << oct_disc.median_ms << " ("
+            << oct_disc.p90_ms << ")\n";
+  for (const auto& [name, t] : ours) {
+    std::cout << "  dangermap " << std::left << std::setw(24) << name << " 1 thread  " << std::right
+              << t.median_ms << " (" << t.p90_ms << ")  backend " << t.backend << "  [pre "
+              << t.preprocess_ms << ", free " << t.freespace_ms << ", apply " << t.apply_ms
+              << "]\n";
+  }
+  std::cout << "  dangermap discretized/auto 2 threads        " << disc2.median_ms << "\n";
+  std::cout << "  dangermap exact/auto       2 threads        " << exact2.median_ms << "\n";
+  const double speedup_disc = oct_disc.median_ms / disc1.median_ms;
+  // The same free-space semantics as OctoMap's discretize=true (one ray per endpoint voxel):
+  // the faster of the DDA and Embree backends.
+  const double disc_same_ms =
+      std::min(ours["discretized/dda"].median_ms, ours["discretized/embree"].median_ms);
+  const double speedup_disc_same = oct_disc.median_ms / disc_same_ms;
+  const double speedup_exact = oct_exact.median_ms / exact1.median_ms;
+  const double scaling = disc1.median_ms / disc2.median_ms;
+  const double scaling_exact = exact1.median_ms / exact2.median_ms;
+  const double points_per_s =
+      kv2.empty() ? 0 : (pts / double(kv2.size())) / (disc1.median_ms * 1e-3);
+  std::cout << "  speedup discretized " << speedup_disc << "x (auto backend " << disc1.backend
+            << "; with one ray per endpoint voxel as OctoMap: " << speedup_disc_same << "x), exact "
+            << speedup_exact << "x; two-thread scaling " << scaling << "x (exact " << scaling_exact
+            << "x)\n";
+  std::cout << "  memory: dangermap " << disc1.memory_bytes / 1024 << " KiB, OctoMap "
+            << oct_disc.memory_bytes / 1024 << " KiB\n\n";
+
+  // ---- Agreement with OctoMap's computeUpdate ------------------------------------------
+  double worst_disc = 1.0, worst_exact = 1.0;
+  std::size_t checked = 0;
+  for (std::size_t i = 0; i < kv2.size(); i += std::max<std::size_t>(1, kv2.size() / 8)) {
+    for (RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
+      const double a = agreement(kv2[i].frame, kv2[i].cloud, kv2[i].origin, mode,
+                                 comparisonConfig(mode, FreeSpaceBackend::kDda, 1));
+      (mode == RayMode::kExact ? worst_exact : worst_disc) =
+          std::min(mode == RayMode::kExact ? worst_exact : worst_disc, a);
+    }
+    ++checked;
+  }
+  double worst_scan = 1.0;
+  std::size_t scan_frames = 0;
+  if (scans) {
+    for (const char* name : {"spherical_scan.graph", "scan.dat.bz2"}) {
+      std::vector<Frame> frames;
+      try {
+        frames = io::readOctomapScans(io::defaultOctomapScanPath(name));
+      } catch (const std::exception& e) {
+        std::cerr << "skipping " << name << ": " << e.what() << "\n";
+        continue;
+      }
+      for (std::size_t i = 0; i < frames.size(); i += std::max<std::size_t>(1, frames.size() / 4)) {
+        const Frame& f = frames[i];
+        kernels::PointsSoA base;
+        kernels::CropParams none;
+        none.radius_m = 0.0f;
+        kernels::transformCrop(f.points, f.T_base_cam.cast<float>(), none, base);
+        octomap::Pointcloud cloud;
+        for (std::size_t j = 0; j < base.size(); ++j)
+          cloud.push_back(base.x[j], base.y[j], base.z[j]);
+        const Eigen::Vector3f o = f.T_base_cam.translation().cast<float>();
+        for (RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
+          auto cfg = comparisonConfig(mode, FreeSpaceBackend::kDda, 1);
+          cfg.preprocess.crop.radius_m = 0.0f;  // outdoor scans: no workspace crop
+          cfg.max_range_m = 20.0;
+          cfg.map.resolution_m = 0.2;
+          const double a = agreement(f, cloud, octomap::point3d(o.x(), o.y(), o.z()), mode, cfg);
+          worst_scan = std::min(worst_scan, a);
+        }
+        ++scan_frames;
+      }
+    }
+  }
+  std::cout << "Key agreement with OctoMap computeUpdate (worst frame): discretized " << worst_disc
+            << ", exact " << worst_exact << " over " << checked << " rig frames; liboctomap scans "
+            << worst_scan << " over " << scan_frames << " scans (0.2 m, max range 20 m)\n\n";
+
+  // ---- The whole rig at raw rate with the default pipeline, one thread ------------------
+  IntegratorConfig def;
+  def.num_threads = 1;
+  Integrator integ(def);
+  std::size_t raw_points = 0;
+  std::map<int, std::vector<double>> per_camera_ms, per_camera_pre, per_camera_free;
+  const auto t_rig = Clock::now();
+  for (const auto& f : all) {
+    const auto t0 = Clock::now();
+    const auto st = integ.integrate(f);
+    per_camera_ms[f.camera_id].push_back(perf::msSince(t0));
+    per_camera_pre[f.camera_id].push_back(st.preprocess_ms);
+    per_camera_free[f.camera_id].push_back(st.freespace_ms);
+    raw_points += f.points.size();
+  }
+  const double rig_ms = perf::msSince(t_rig);
+  const double span_s = seconds;
+  const double core_fraction = rig_ms * 1e-3 / span_s;
+  std::cout << "Whole rig, default pipeline (crop, downsample, outlier removal, discretized rays, "
+               "auto backend), one thread:\n  "
+            << all.size() << " frames, " << raw_points / span_s / 1e6 << " M raw points/s, "
+            << rig_ms << " ms for " << span_s << " s of data = " << 100.0 * core_fraction
+            << " % of one core\n";
+  for (const auto& [cam, ms] : per_camera_ms) {
+    std::cout << "  camera " << cam << ": median " << perf::median(ms)
+              << " ms per frame (pre-processing " << perf::median(per_camera_pre[cam])
+              << ", free space " << perf::median(per_camera_free[cam]) << ")\n";
+  }
+
+  out["frames"] = kv2.size();
+  out["points_per_frame"] = kv2.empty() ? 0 : pts / kv2.size();
+  out["octomap_ms"] = {{"exact", oct_exact.median_ms}, {"discretized", oct_disc.median_ms}};
+  nlohmann::json backends;
+  for (const auto& [name, t] : ours) backends[name] = t.median_ms;
+  out["dangermap_ms"] = backends;
+  out["speedup_discretized"] = speedup_disc;
+  out["speedup_discretized_same_rays"] = speedup_disc_same;
+  out["speedup_exact"] = speedup_exact;
+  out["thread_scaling"] = scaling;
+  out["thread_scaling_exact"] = scaling_exact;
+  out["points_per_s"] = points_per_s;
+  out["key_agreement"] = std::min(worst_disc, worst_exact);
+  out["key_agreement_scans"] = worst_scan;
+  out["rig_core_fraction"] = core_fraction;
+  out["memory_ratio"] = double(disc1.memory_bytes) / double(oct_disc.memory_bytes);
+  std::cout << out.dump() << std::endl;
+  return 0;
+}
