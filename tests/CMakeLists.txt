@@ -11,7 +11,7 @@ endif()
 file(GLOB ENGINE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/engine/*.cpp)
 if(ENGINE_TESTS)
   dangermap_add_test(test_engine SOURCES ${ENGINE_TESTS}
-    LIBS dangermap::engine octomap TBB::tbb)
+    LIBS dangermap::engine dangermap::hw dangermap::io octomap TBB::tbb)
   target_include_directories(test_engine SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 endif()
 
@@ -28,4 +28,13 @@ endif()
 
 if(TARGET dangermap_engine)
   add_subdirectory(find_package)
+endif()
+
+# The dangermap command end to end.
+if(TARGET dangermap)
+  dangermap_add_test(test_apps SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_map_command.cpp
+    LIBS octomap octomath nlohmann_json::nlohmann_json)
+  target_include_directories(test_apps SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+  target_compile_definitions(test_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")
+  add_dependencies(test_apps dangermap)
 endif()

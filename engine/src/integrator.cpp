@@ -66,6 +66,21 @@ inline float segmentEntry(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
   return std::max(0.0f, t0 * (1.0f - 1e-6f));
 }
 
+// |d| as OctoMap's point3d::norm computes it (float squares summed left to right, double
+// root), so that the max-range test decides as OctoMap does.
+inline double octomapNorm(const Eigen::Vector3f& d) {
+  const float squared = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+  return std::sqrt(static_cast<double>(squared));
+}
+
+// OctoMap's cut of a ray longer than max_range: origin + normalized(e − origin) · range.
+inline Eigen::Vector3f cutAtRange(const Eigen::Vector3f& origin, const Eigen::Vector3f& e,
+                                  double range) {
+  Eigen::Vector3f d = e - origin;
+  d /= static_cast<float>(octomapNorm(d));
+  return origin + d * static_cast<float>(range);
+}
+
 }  // namespace
 
 const char* toString(FrameStatus s) {
@@ -575,9 +590,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
 
     auto addRay = [&](const Eigen::Vector3f& e, bool endpoint, std::uint32_t pixel) {
       Eigen::Vector3f end = e;
-      if (max_range >= 0.0 && (e - origin).norm() > max_range) {
+      if (max_range >= 0.0 && octomapNorm(e - origin) > max_range) {
         // OctoMap maxrange: cut the ray, no endpoint.
-        end = origin + (e - origin).normalized() * static_cast<float>(max_range);
+        end = cutAtRange(origin, e, max_range);
         endpoint = false;
       }
       s.ray_end.push_back(end.x(), end.y(), end.z());
@@ -745,8 +760,8 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           }
           if (!in) continue;
         }
-        if (max_range >= 0.0 && (e - origin).norm() > max_range) {
-          e = origin + (e - origin).normalized() * static_cast<float>(max_range);
+        if (max_range >= 0.0 && octomapNorm(e - origin) > max_range) {
+          e = cutAtRange(origin, e, max_range);
           s.all.x[i] = e.x();
           s.all.y[i] = e.y();
           s.all.z[i] = e.z();

@@ -1,0 +1,114 @@
+// Agreement of the integrator's occupied and free key sets with OctoMap's computeUpdate on
+// the simulated rig's Kinect V2 frames and on the real scans Debian's liboctomap-dev ships.
+#include <gtest/gtest.h>
+#include <octomap/OcTree.h>
+
+#include <filesystem>
+
+#include "dangermap/engine/integrator.hpp"
+#include "dangermap/hw/sim/rig.hpp"
+#include "dangermap/io/octomap_scans.hpp"
+#include "dangermap/kernels/transform_crop.hpp"
+
+namespace dangermap {
+namespace {
+
+using engine::Integrator;
+using engine::IntegratorConfig;
+using engine::RayMode;
+using kernels::Frame;
+using kernels::VoxelKey;
+
+std::vector<VoxelKey> toKeys(const octomap::KeySet& set) {
+  std::vector<VoxelKey> v;
+  for (const auto& k : set) {
+    v.push_back({int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
+                 int(k[2]) - kernels::kOctomapKeyOffset});
+  }
+  std::sort(v.begin(), v.end());
+  return v;
+}
+
+std::size_t differ(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
+  std::vector<VoxelKey> d;
+  std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
+  for (std::size_t i = 0; i < std::min<std::size_t>(d.size(), 5); ++i) {
+    std::cout << "  differs: (" << d[i].x << ", " << d[i].y << ", " << d[i].z << ")\n";
+  }
+  return d.size();
+}
+
+// Both sides get the same base-frame points: dangermap's transform kernel output.
+void expectAgreement(const Frame& f, const IntegratorConfig& cfg, const char* what) {
+  kernels::PointsSoA base;
+  kernels::transformCrop(f.points, f.T_base_cam.cast<float>(), cfg.preprocess.crop, base);
+  octomap::Pointcloud cloud;
+  for (std::size_t i = 0; i < base.size(); ++i) cloud.push_back(base.x[i], base.y[i], base.z[i]);
+  const Eigen::Vector3f o = f.T_base_cam.translation().cast<float>();
+  const octomap::point3d origin(o.x(), o.y(), o.z());
+  Integrator integ(cfg);
+  std::vector<VoxelKey> occ, fr;
+  integ.computeUpdateKeys(f, occ, fr);
+  octomap::OcTree tree(cfg.map.resolution_m);
+  octomap::KeySet free_cells, occupied_cells;
+  if (cfg.ray_mode == RayMode::kExact) {
+    tree.computeUpdate(cloud, origin, free_cells, occupied_cells, cfg.max_range_m);
+  } else {
+    tree.computeDiscreteUpdate(cloud, origin, free_cells, occupied_cells, cfg.max_range_m);
+  }
+  const auto ref_occ = toKeys(occupied_cells), ref_free = toKeys(free_cells);
+  const std::size_t d_occ = differ(occ, ref_occ), d_free = differ(fr, ref_free);
+  std::cout << "  " << what << " " << engine::toString(cfg.ray_mode) << ": occupied " << occ.size()
+            << " (" << d_occ << " differ), free " << fr.size() << " (" << d_free << " differ)\n";
+  ASSERT_GT(ref_occ.size(), 100u);
+  EXPECT_LE(double(d_occ), 1e-3 * ref_occ.size());
+  EXPECT_LE(double(d_free), 1e-3 * ref_free.size());
+}
+
+IntegratorConfig plain(RayMode mode) {
+  IntegratorConfig c;
+  c.ray_mode = mode;
+  c.backend = engine::FreeSpaceBackend::kDda;
+  c.preprocess.downsample = false;
+  c.preprocess.outlier_stage = engine::OutlierStage::kOff;
+  c.preprocess.cropped_points_clear_space = false;  // OctoMap never sees cropped points
+  return c;
+}
+
+TEST(OctomapAgreementReal, SimulatedRigFrames) {
+  auto rig = hw::sim::SimulatedRig::paper(3);
+  std::vector<Frame> frames;
+  rig.framesUntil(0.5, frames);
+  int checked = 0;
+  for (const auto& f : frames) {
+    if (f.camera_id > 2 || checked >= 6) continue;  // Kinect V2 ×2 and the Kinect V1
+    for (RayMode mode : {RayMode::kExact, RayMode::kDiscretized}) {
+      // The integrator crops itself; OctoMap gets the same cropped points.
+      expectAgreement(f, plain(mode), "rig");
+    }
+    ++checked;
+  }
+  EXPECT_EQ(checked, 6);
+}
+
+TEST(OctomapAgreementReal, LiboctomapExampleScans) {
+  int checked = 0;
+  for (const char* name : {"spherical_scan.graph", "scan.dat.bz2"}) {
+    const std::string path = io::defaultOctomapScanPath(name);
+    if (!std::filesystem::exists(path)) continue;
+    const auto frames = io::readOctomapScans(path);
+    ASSERT_FALSE(frames.empty());
+    for (RayMode mode : {RayMode::kExact, RayMode::kDiscretized}) {
+      auto cfg = plain(mode);
+      cfg.preprocess.crop.radius_m = 0.0f;  // outdoor/corridor scans: no workspace crop
+      cfg.map.resolution_m = 0.1;
+      cfg.max_range_m = 10.0;  // OctoMap maxrange semantics: longer rays are cut
+      expectAgreement(frames.front(), cfg, name);
+    }
+    ++checked;
+  }
+  if (checked == 0) GTEST_SKIP() << "liboctomap-dev example scans not installed";
+}
+
+}  // namespace
+}  // namespace dangermap
