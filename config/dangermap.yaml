@@ -32,4 +32,4 @@ integrator:
   backend: auto                      # auto | dda | embree | projective
   max_range_m: -1.0                  # longer rays are cut, no endpoint; < 0 off
   num_threads: 0                     # TBB arena size; 0 = all cores
-  max_cameras: 32                    # camera ids in [0, max_cameras), <= 32
+  max_cameras: 16                    # camera ids in [0, max_cameras), <= 16

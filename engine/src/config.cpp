@@ -59,8 +59,8 @@ void IntegratorConfig::validate() const {
   preprocess.validate();
   if (num_threads < 0)
     throw makeError("IntegratorConfig: num_threads must be >= 0, got ", num_threads);
-  if (max_cameras < 1 || max_cameras > 32) {
-    throw makeError("IntegratorConfig: max_cameras must be in [1, 32], got ", max_cameras);
+  if (max_cameras < 1 || max_cameras > 16) {
+    throw makeError("IntegratorConfig: max_cameras must be in [1, 16], got ", max_cameras);
   }
   if (std::isnan(max_range_m)) throw Error("IntegratorConfig: max_range_m is NaN");
 }

@@ -67,7 +67,7 @@ void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c,
   const bool was = b.isCosted(i);
   const bool now = c > 0.0f;
   b.cost[i] = now ? c : 0.0f;
-  b.last_update_s[i] = stamp_s;
+  b.setLastUpdate(i, stamp_s);
   if (was != now) {
     b.setCostedBit(i, now);
     b.costed_count += now ? 1 : -1;
@@ -95,7 +95,7 @@ void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
 ApplyStats DangerMap::apply(const FrameUpdate& u) {
   ApplyStats stats;
   const int cam = u.camera_id;
-  const std::uint32_t bit = 1u << cam;
+  const auto bit = static_cast<std::uint16_t>(1u << cam);
 
   // Occupied-now layer: clear this camera's previous frame, then mark the new one.
   for (const auto& k : camera_occupied_[cam]) {
@@ -132,7 +132,7 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     if (!b) continue;
     const int i = voxelIndexInBlock(k);
     if (!b->isCosted(i)) continue;
-    const double dt = u.stamp_s - b->last_update_s[i];
+    const double dt = u.stamp_s - b->lastUpdate(i);
     if (!(dt > 0.0)) continue;  // already updated at this stamp (e.g. another camera)
     scratch_cost_[m] = b->cost[i];
     scratch_dt_[m] = static_cast<float>(std::min(dt, config_.hold_gap_s));
@@ -176,7 +176,7 @@ void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {
     VoxelBlock* b = grid_.mutableBlockIfExists(bk);
     for (int i = 0; i < kBlockVoxels; ++i) {
       if (!b->isCosted(i)) continue;
-      const double dt = stamp_s - b->last_update_s[i];
+      const double dt = stamp_s - b->lastUpdate(i);
       if (!(dt > 0.0)) continue;
       scratch_cost_.push_back(b->cost[i]);
       scratch_dt_.push_back(static_cast<float>(dt));

@@ -22,7 +22,7 @@ double MapReader::lastUpdate(const VoxelKey& k) const noexcept {
   const VoxelBlock* b = grid_.findBlockOfVoxel(k);
   if (!b) return std::numeric_limits<double>::quiet_NaN();
   const int i = voxelIndexInBlock(k);
-  return b->isCosted(i) || b->occupied_cameras[i] ? b->last_update_s[i]
+  return b->isCosted(i) || b->occupied_cameras[i] ? b->lastUpdate(i)
                                                   : std::numeric_limits<double>::quiet_NaN();
 }
 

@@ -297,7 +297,7 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
   line(os, 2, "max_range_m", number(c.max_range_m), "longer rays are cut, no endpoint; < 0 off");
   line(os, 2, "num_threads", std::to_string(c.num_threads), "TBB arena size; 0 = all cores");
   line(os, 2, "max_cameras", std::to_string(c.max_cameras),
-       "camera ids in [0, max_cameras), <= 32");
+       "camera ids in [0, max_cameras), <= 16");
   return os.str();
 }
 

@@ -70,7 +70,7 @@ struct IntegratorConfig {
   FreeSpaceBackend backend = FreeSpaceBackend::kAuto;  ///< see FreeSpaceBackend
   double max_range_m = -1.0;  ///< OctoMap maxrange: longer rays are cut, no endpoint; < 0 off
   int num_threads = 0;        ///< TBB arena size; 0 = all cores
-  int max_cameras = 32;       ///< camera ids must be in [0, max_cameras); at most 32
+  int max_cameras = 16;       ///< camera ids must be in [0, max_cameras); at most 16
   void validate() const;
 };
 

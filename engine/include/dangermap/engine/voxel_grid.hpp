@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The hashed voxel grid: 8³-voxel blocks in an open-addressing hash table, memory
+/// The hashed voxel grid: 4³-voxel blocks in an open-addressing hash table, memory
 /// proportional to the blocks touched. Blocks are shared between the live grid and its
 /// snapshots and copied on write, so a snapshot is a cheap, immutable view.
 
@@ -15,10 +15,11 @@ namespace dangermap::engine {
 
 using kernels::VoxelKey;
 
-/// Edge length of a block in voxels.
-inline constexpr int kBlockSide = 8;
+/// Edge length of a block in voxels. 4 rather than 8: the danger map holds surfaces, and on
+/// the rig 4³ blocks take about half the memory of 8³ (compare_mapping: 295 vs 571 KiB).
+inline constexpr int kBlockSide = 4;
 /// log2(kBlockSide).
-inline constexpr int kBlockShift = 3;
+inline constexpr int kBlockShift = 2;
 /// Voxels per block.
 inline constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
 
@@ -43,16 +44,32 @@ inline VoxelKey voxelKeyOf(const BlockKey& b, int i) noexcept {
 
 /// The per-voxel layers of one block, as structure of arrays.
 struct VoxelBlock {
-  BlockKey key;                                      ///< which block this is
-  std::array<float, kBlockVoxels> cost{};            ///< danger cost in (0, 1]; 0 = not costed
-  std::array<double, kBlockVoxels> last_update_s{};  ///< stamp of the last cost change
-  std::array<std::uint32_t, kBlockVoxels> occupied_cameras{};  ///< bit c: occupied in camera
+  BlockKey key;                                       ///< which block this is
+  std::array<float, kBlockVoxels> cost{};             ///< danger cost in (0, 1]; 0 = not costed
+  double epoch_s = 0.0;                               ///< time origin of `update_offset_s`
+  std::array<float, kBlockVoxels> update_offset_s{};  ///< last cost change − epoch_s
+  std::array<std::uint16_t, kBlockVoxels> occupied_cameras{};  ///< bit c: occupied in camera
                                                                ///< c's latest frame
   std::array<std::uint64_t, kBlockVoxels / 64> costed_bits{};  ///< bit i: cost[i] > 0
   int costed_count = 0;                                        ///< voxels with cost > 0
   int occupied_count = 0;  ///< voxels with any occupied_cameras bit
 
   bool empty() const noexcept { return costed_count == 0 && occupied_count == 0; }
+  /// Stamp of voxel i's last cost change.
+  double lastUpdate(int i) const noexcept { return epoch_s + update_offset_s[i]; }
+  /// Records stamp_s as voxel i's last cost change. Offsets are floats from a per-block
+  /// epoch, moved forward when they grow past 256 s so that they resolve better than 0.1 ms.
+  void setLastUpdate(int i, double stamp_s) noexcept {
+    constexpr double kRebaseAfterS = 256.0;
+    double off = stamp_s - epoch_s;
+    if (off > kRebaseAfterS || off < -kRebaseAfterS) {
+      const auto shift = static_cast<float>(stamp_s - epoch_s);
+      for (auto& o : update_offset_s) o -= shift;
+      epoch_s = stamp_s;
+      off = 0.0;
+    }
+    update_offset_s[i] = static_cast<float>(off);
+  }
   bool isCosted(int i) const noexcept { return (costed_bits[i >> 6] >> (i & 63)) & 1u; }
   void setCostedBit(int i, bool on) noexcept {
     const std::uint64_t bit = std::uint64_t{1} << (i & 63);
