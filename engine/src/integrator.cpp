@@ -744,31 +744,43 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       // only when cropped points clear space. Pixels index into s.all; depth -1 = no ray.
       s.px_depth.assign(npx, -1.0f);
       s.px_index.resize(npx);
-      const Eigen::Isometry3f T_cam_base_z = T.inverse();
-      const Eigen::Vector3f row_z = T_cam_base_z.linear().row(2).transpose();
-      const float z_offset = T_cam_base_z.translation().z();
+      // The fused pass already knows which points the crop dropped (kNoCell).
+      const bool have_cells = fused && s.slot_of_point.size() == s.all.size();
       const bool crop_sphere = pre.crop.radius_m > 0.0f;
       const float r2 = pre.crop.radius_m * pre.crop.radius_m;
+      const float* cam_z = f.points.z.data();
       std::size_t pixel_rays = 0;
       for (std::size_t i = 0; i < s.all.size(); ++i) {
-        Eigen::Vector3f e = s.all.point(i);
+        const std::uint32_t p = s.all_pixel[i];
         if (!pre.cropped_points_clear_space) {
-          bool in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
-          if (in && pre.crop.use_box) {
-            in = (e.array() >= pre.crop.box_min.array()).all() &&
-                 (e.array() <= pre.crop.box_max.array()).all();
+          bool in;
+          if (have_cells) {
+            in = s.slot_of_point[i] != kernels::kNoCell;
+          } else {
+            const Eigen::Vector3f e = s.all.point(i);
+            in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
+            if (in && pre.crop.use_box) {
+              in = (e.array() >= pre.crop.box_min.array()).all() &&
+                   (e.array() <= pre.crop.box_max.array()).all();
+            }
           }
           if (!in) continue;
         }
-        if (max_range >= 0.0 && octomapNorm(e - origin) > max_range) {
-          e = cutAtRange(origin, e, max_range);
-          s.all.x[i] = e.x();
-          s.all.y[i] = e.y();
-          s.all.z[i] = e.z();
+        // The camera-frame z of the point is the depth of the ray's end.
+        float depth = cam_z[p];
+        if (max_range >= 0.0) {
+          const Eigen::Vector3f e = s.all.point(i);
+          const double len = octomapNorm(e - origin);
+          if (len > max_range) {
+            const Eigen::Vector3f cut = cutAtRange(origin, e, max_range);
+            s.all.x[i] = cut.x();
+            s.all.y[i] = cut.y();
+            s.all.z[i] = cut.z();
+            depth = static_cast<float>(depth * (max_range / len));
+          }
         }
-        const std::uint32_t p = s.all_pixel[i];
         s.px_index[p] = static_cast<std::uint32_t>(i);
-        s.px_depth[p] = row_z.dot(e) + z_offset;  // camera-frame depth of the ray's end
+        s.px_depth[p] = depth;
         ++pixel_rays;
       }
       st.rays = pixel_rays;
@@ -831,12 +843,15 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                 v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
                 v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
               }
+              // The depths come from the camera frame and the box from the base frame: a
+              // millimetre of slack keeps rounding from dropping a ray that grazes the box.
+              const float zcut = zmin - 1e-3f;
               // A ray that ends before the box's nearest depth cannot cross it: whole tiles
               // are skipped on their deepest ray, then pixels on their own depth.
               bool found = false;
               for (int tv = v0 >> kTileShift; tv <= (v1 >> kTileShift) && !found; ++tv) {
                 for (int tu = u0 >> kTileShift; tu <= (u1 >> kTileShift) && !found; ++tu) {
-                  if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zmin)) {
+                  if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
                     continue;
                   }
                   const int va = std::max(v0, tv << kTileShift);
@@ -846,7 +861,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                   for (int v = va; v <= vb && !found; ++v) {
                     for (int uu = ua; uu <= ub; ++uu) {
                       const std::size_t p = static_cast<std::size_t>(v) * W + uu;
-                      if (!(s.px_depth[p] >= zmin)) continue;
+                      if (!(s.px_depth[p] >= zcut)) continue;
                       const std::uint32_t ray = s.px_index[p];
                       const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
                       if (!segmentCrossesBox(origin, e, lo, hi)) continue;
