@@ -38,8 +38,9 @@ inline int voxelIndexInBlock(const VoxelKey& k) noexcept {
 /// The voxel key of linear index `i` in block `b`.
 inline VoxelKey voxelKeyOf(const BlockKey& b, int i) noexcept {
   constexpr int m = kBlockSide - 1;
-  return {(b.x << kBlockShift) | (i & m), (b.y << kBlockShift) | ((i >> kBlockShift) & m),
-          (b.z << kBlockShift) | (i >> (2 * kBlockShift))};
+  // Multiplication, not a left shift: block indices are negative below the origin.
+  return {b.x * kBlockSide + (i & m), b.y * kBlockSide + ((i >> kBlockShift) & m),
+          b.z * kBlockSide + (i >> (2 * kBlockShift))};
 }
 
 /// The per-voxel layers of one block, as structure of arrays.
