@@ -6,6 +6,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <unordered_set>
@@ -278,7 +279,11 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   wp.n[0] = nx;
   wp.n[1] = ny;
   wp.n[2] = nz;
-  kernels::workspaceCells(X, Y, Z, n, wp, lin);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 16384),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      kernels::workspaceCells(X + r.begin(), Y + r.begin(), Z + r.begin(), r.size(),
+                                              wp, lin + r.begin());
+                    });
 
   // Pass 2: unique voxels (and centroid sums) through the cells' stamps. Neighbouring pixels
   // mostly share a voxel, so the previous one is remembered.
@@ -749,53 +754,62 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const bool crop_sphere = pre.crop.radius_m > 0.0f;
       const float r2 = pre.crop.radius_m * pre.crop.radius_m;
       const float* cam_z = f.points.z.data();
-      std::size_t pixel_rays = 0;
-      for (std::size_t i = 0; i < s.all.size(); ++i) {
-        const std::uint32_t p = s.all_pixel[i];
-        if (!pre.cropped_points_clear_space) {
-          bool in;
-          if (have_cells) {
-            in = s.slot_of_point[i] != kernels::kNoCell;
-          } else {
-            const Eigen::Vector3f e = s.all.point(i);
-            in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
-            if (in && pre.crop.use_box) {
-              in = (e.array() >= pre.crop.box_min.array()).all() &&
-                   (e.array() <= pre.crop.box_max.array()).all();
-            }
-          }
-          if (!in) continue;
-        }
-        // The camera-frame z of the point is the depth of the ray's end.
-        float depth = cam_z[p];
-        if (max_range >= 0.0) {
-          const Eigen::Vector3f e = s.all.point(i);
-          const double len = octomapNorm(e - origin);
-          if (len > max_range) {
-            const Eigen::Vector3f cut = cutAtRange(origin, e, max_range);
-            s.all.x[i] = cut.x();
-            s.all.y[i] = cut.y();
-            s.all.z[i] = cut.z();
-            depth = static_cast<float>(depth * (max_range / len));
-          }
-        }
-        s.px_index[p] = static_cast<std::uint32_t>(i);
-        s.px_depth[p] = depth;
-        ++pixel_rays;
-      }
-      st.rays = pixel_rays;
+      // Points map to distinct pixels, so chunks write disjoint entries.
+      std::atomic<std::size_t> pixel_rays{0};
+      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.all.size(), 8192),
+                        [&](const tbb::blocked_range<std::size_t>& r) {
+                          std::size_t rays_here = 0;
+                          for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                            const std::uint32_t p = s.all_pixel[i];
+                            if (!pre.cropped_points_clear_space) {
+                              bool in;
+                              if (have_cells) {
+                                in = s.slot_of_point[i] != kernels::kNoCell;
+                              } else {
+                                const Eigen::Vector3f e = s.all.point(i);
+                                in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
+                                if (in && pre.crop.use_box) {
+                                  in = (e.array() >= pre.crop.box_min.array()).all() &&
+                                       (e.array() <= pre.crop.box_max.array()).all();
+                                }
+                              }
+                              if (!in) continue;
+                            }
+                            // The camera-frame z of the point is the depth of the ray's end.
+                            float depth = cam_z[p];
+                            if (max_range >= 0.0) {
+                              const Eigen::Vector3f e = s.all.point(i);
+                              const double len = octomapNorm(e - origin);
+                              if (len > max_range) {
+                                const Eigen::Vector3f cut = cutAtRange(origin, e, max_range);
+                                s.all.x[i] = cut.x();
+                                s.all.y[i] = cut.y();
+                                s.all.z[i] = cut.z();
+                                depth = static_cast<float>(depth * (max_range / len));
+                              }
+                            }
+                            s.px_index[p] = static_cast<std::uint32_t>(i);
+                            s.px_depth[p] = depth;
+                            ++rays_here;
+                          }
+                          pixel_rays += rays_here;
+                        });
+      st.rays = pixel_rays.load();
       // Deepest ray end per 8×8 tile of pixels.
       constexpr int kTileShift = 3;
       const int tiles_w = (f.camera.width + 7) >> kTileShift;
       const int tiles_h = (f.camera.height + 7) >> kTileShift;
       s.tile_depth.assign(static_cast<std::size_t>(tiles_w) * tiles_h, -1.0f);
-      for (int v = 0; v < f.camera.height; ++v) {
-        float* row = s.tile_depth.data() + static_cast<std::size_t>(v >> kTileShift) * tiles_w;
-        const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * f.camera.width;
-        for (int uu = 0; uu < f.camera.width; ++uu) {
-          row[uu >> kTileShift] = std::max(row[uu >> kTileShift], d[uu]);
+      tbb::parallel_for(0, tiles_h, [&](int tv) {
+        float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
+        const int v_end = std::min(f.camera.height, (tv + 1) << kTileShift);
+        for (int v = tv << kTileShift; v < v_end; ++v) {
+          const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * f.camera.width;
+          for (int uu = 0; uu < f.camera.width; ++uu) {
+            row[uu >> kTileShift] = std::max(row[uu >> kTileShift], d[uu]);
+          }
         }
-      }
+      });
       s.box_keys.clear();
       map_.forEachCosted([&](const VoxelKey& k, float) {
         if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
