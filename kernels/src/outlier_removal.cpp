@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "cpu_features.hpp"
 #include "dangermap/error.hpp"
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -362,14 +363,7 @@ __attribute__((target("avx2"))) std::size_t collectNearAvx2(const float* cx, con
 
 #endif
 
-bool haveAvx2() {
-#ifdef DANGERMAP_X86
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-#else
-  return false;
-#endif
-}
+using detail::haveAvx2;
 
 std::size_t collectNearScalar(const float* cx, const float* cy, const float* cz, std::size_t m,
                               float qx, float qy, float qz, float tau, float* out) {

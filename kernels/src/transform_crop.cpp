@@ -6,6 +6,8 @@
 #include <cstdint>
 #include <limits>
 
+#include "cpu_features.hpp"
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define DANGERMAP_X86 1
@@ -249,14 +251,7 @@ __attribute__((target("avx2"))) void computeKeysAvx2(const float* c, std::size_t
 
 #endif  // DANGERMAP_X86
 
-bool haveAvx2() {
-#ifdef DANGERMAP_X86
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-#else
-  return false;
-#endif
-}
+using detail::haveAvx2;
 
 // floor(inv · c) in double; NaN and values outside the int32 range map to INT32_MIN (what
 // the x86 conversion instructions return), so that the result is defined for every input.

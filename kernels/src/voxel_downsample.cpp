@@ -9,6 +9,8 @@
 #include <tuple>
 #include <vector>
 
+#include "cpu_features.hpp"
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #define DANGERMAP_X86 1
@@ -163,14 +165,7 @@ __attribute__((target("avx2"))) void linearAvx2(const PointsSoA& in, float inv,
 }
 #endif
 
-bool haveAvx2() {
-#ifdef DANGERMAP_X86
-  static const bool have = __builtin_cpu_supports("avx2");
-  return have;
-#else
-  return false;
-#endif
-}
+using detail::haveAvx2;
 
 // Stable LSD radix sort of `v` on bits [shift, shift + bits), all digit histograms taken
 // in one pass.

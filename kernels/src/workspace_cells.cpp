@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "cpu_features.hpp"
+
 namespace dangermap::kernels {
 namespace {
 
@@ -10,10 +12,6 @@ inline std::int32_t floorToInt(double v) {
   const auto i = static_cast<std::int32_t>(v);
   return i - (v < static_cast<double>(i) ? 1 : 0);
 }
-
-}  // namespace
-
-namespace {
 
 // Branch-free so that the loop vectorises; instantiated twice below (AVX2 and baseline) and
 // chosen at run time. A manual dispatch rather than target_clones: ifunc resolvers run
@@ -56,19 +54,11 @@ void cellsBaseline(const float* x, const float* y, const float* z, std::size_t n
   cellsLoop<0>(x, y, z, n, p, cell);
 }
 
-bool haveAvx2() noexcept {
-  static const bool have = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return have;
-}
-
 }  // namespace
 
 void workspaceCells(const float* x, const float* y, const float* z, std::size_t n,
                     const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
-  if (haveAvx2()) {
+  if (detail::haveAvx2()) {
     cellsAvx2(x, y, z, n, p, cell);
   } else {
     cellsBaseline(x, y, z, n, p, cell);

@@ -5,6 +5,7 @@
 #include <set>
 #include <thread>
 
+#include "common/octomap_keys.hpp"
 #include "common/synthetic.hpp"
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/error.hpp"
@@ -165,25 +166,6 @@ SharedInput shareFrame(const Frame& camera_frame, float crop_radius) {
   return s;
 }
 
-std::vector<VoxelKey> fromOctomap(const octomap::KeySet& set) {
-  std::vector<VoxelKey> v;
-  for (const auto& k : set) {
-    v.push_back({int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
-                 int(k[2]) - kernels::kOctomapKeyOffset});
-  }
-  std::sort(v.begin(), v.end());
-  return v;
-}
-
-std::size_t symmetricDifference(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
-  std::vector<VoxelKey> d;
-  std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
-  for (std::size_t i = 0; i < std::min<std::size_t>(d.size(), 5); ++i) {
-    std::cout << "  differs: (" << d[i].x << ", " << d[i].y << ", " << d[i].z << ")\n";
-  }
-  return d.size();
-}
-
 void expectAgreement(RayMode mode, const Frame& camera_frame) {
   const SharedInput in = shareFrame(camera_frame, 1.5f);
   ASSERT_GT(in.cloud.size(), 1000u);
@@ -198,10 +180,10 @@ void expectAgreement(RayMode mode, const Frame& camera_frame) {
   } else {
     tree.computeDiscreteUpdate(in.cloud, in.origin, free_cells, occupied_cells, -1.0);
   }
-  const auto ref_occ = fromOctomap(occupied_cells);
-  const auto ref_free = fromOctomap(free_cells);
-  const std::size_t d_occ = symmetricDifference(occ, ref_occ);
-  const std::size_t d_free = symmetricDifference(fr, ref_free);
+  const auto ref_occ = testing::fromOctomap(occupied_cells);
+  const auto ref_free = testing::fromOctomap(free_cells);
+  const std::size_t d_occ = testing::symmetricDifference(occ, ref_occ);
+  const std::size_t d_free = testing::symmetricDifference(fr, ref_free);
   std::cout << "  " << engine::toString(mode) << ": occupied " << occ.size() << " (OctoMap "
             << ref_occ.size() << ", " << d_occ << " differ), free " << fr.size() << " (OctoMap "
             << ref_free.size() << ", " << d_free << " differ)\n";

@@ -5,6 +5,7 @@
 
 #include <filesystem>
 
+#include "common/octomap_keys.hpp"
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/hw/sim/rig.hpp"
 #include "dangermap/io/octomap_scans.hpp"
@@ -18,25 +19,6 @@ using engine::IntegratorConfig;
 using engine::RayMode;
 using kernels::Frame;
 using kernels::VoxelKey;
-
-std::vector<VoxelKey> toKeys(const octomap::KeySet& set) {
-  std::vector<VoxelKey> v;
-  for (const auto& k : set) {
-    v.push_back({int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
-                 int(k[2]) - kernels::kOctomapKeyOffset});
-  }
-  std::sort(v.begin(), v.end());
-  return v;
-}
-
-std::size_t differ(const std::vector<VoxelKey>& a, const std::vector<VoxelKey>& b) {
-  std::vector<VoxelKey> d;
-  std::set_symmetric_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(d));
-  for (std::size_t i = 0; i < std::min<std::size_t>(d.size(), 5); ++i) {
-    std::cout << "  differs: (" << d[i].x << ", " << d[i].y << ", " << d[i].z << ")\n";
-  }
-  return d.size();
-}
 
 // Both sides get the same base-frame points: dangermap's transform kernel output.
 void expectAgreement(const Frame& f, const IntegratorConfig& cfg, const char* what) {
@@ -56,8 +38,10 @@ void expectAgreement(const Frame& f, const IntegratorConfig& cfg, const char* wh
   } else {
     tree.computeDiscreteUpdate(cloud, origin, free_cells, occupied_cells, cfg.max_range_m);
   }
-  const auto ref_occ = toKeys(occupied_cells), ref_free = toKeys(free_cells);
-  const std::size_t d_occ = differ(occ, ref_occ), d_free = differ(fr, ref_free);
+  const auto ref_occ = testing::fromOctomap(occupied_cells);
+  const auto ref_free = testing::fromOctomap(free_cells);
+  const std::size_t d_occ = testing::symmetricDifference(occ, ref_occ);
+  const std::size_t d_free = testing::symmetricDifference(fr, ref_free);
   std::cout << "  " << what << " " << engine::toString(cfg.ray_mode) << ": occupied " << occ.size()
             << " (" << d_occ << " differ), free " << fr.size() << " (" << d_free << " differ)\n";
   ASSERT_GT(ref_occ.size(), 100u);

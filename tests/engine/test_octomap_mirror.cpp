@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 
+#include "common/octomap_keys.hpp"
 #include "common/synthetic.hpp"
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/engine/octomap_mirror.hpp"
@@ -18,10 +19,7 @@ namespace {
 
 using kernels::VoxelKey;
 
-VoxelKey fromOctomap(const octomap::OcTreeKey& k) {
-  return {int(k[0]) - kernels::kOctomapKeyOffset, int(k[1]) - kernels::kOctomapKeyOffset,
-          int(k[2]) - kernels::kOctomapKeyOffset};
-}
+using testing::fromOctomap;
 
 engine::IntegratorConfig config() {
   engine::IntegratorConfig c;
