@@ -118,11 +118,11 @@ struct CameraModel {
 /// (`camera.width × camera.height` entries, invalid pixels NaN), which the projective
 /// free-space backend and the depth-image kernels rely on.
 struct Frame {
-  int camera_id = 0;                                          ///< index of the camera in the rig
-  double stamp_s = 0.0;                                       ///< monotonic capture time
-  PointsSoA points;                                           ///< camera-frame points
-  bool organised = false;                                     ///< points form the image
-  CameraModel camera;                                         ///< intrinsics and range limits
+  int camera_id = 0;                                             ///< index of the camera in the rig
+  double stamp_s = 0.0;                                          ///< monotonic capture time
+  PointsSoA points;                                              ///< camera-frame points
+  bool organised = false;                                        ///< points form the image
+  CameraModel camera;                                            ///< intrinsics and range limits
   Eigen::Isometry3d T_base_cam = Eigen::Isometry3d::Identity();  ///< camera pose in base
 };
 
