@@ -11,7 +11,9 @@ namespace {
 
 using namespace dangermap;
 
-void BM_DecayBatched(benchmark::State& state) {
+// Eq. 1 over n random costs at the Kinect rate, by the given kernel.
+template <std::size_t (*Decay)(float*, const float*, std::size_t, float, float) noexcept>
+void decayBenchmark(benchmark::State& state) {
   const std::size_t n = static_cast<std::size_t>(state.range(0));
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> c(0.05f, 0.999f);
@@ -19,23 +21,16 @@ void BM_DecayBatched(benchmark::State& state) {
   for (auto& v : cost) v = c(rng);
   for (auto _ : state) {
     work = cost;
-    benchmark::DoNotOptimize(kernels::decayCosts(work.data(), dt.data(), n, 0.3f, 0.01f));
+    benchmark::DoNotOptimize(Decay(work.data(), dt.data(), n, 0.3f, 0.01f));
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(n));
 }
+
+void BM_DecayBatched(benchmark::State& state) { decayBenchmark<kernels::decayCosts>(state); }
 BENCHMARK(BM_DecayBatched)->Arg(1000)->Arg(10000)->Arg(100000);
 
 void BM_DecayScalarReference(benchmark::State& state) {
-  const std::size_t n = static_cast<std::size_t>(state.range(0));
-  std::mt19937 rng(3);
-  std::uniform_real_distribution<float> c(0.05f, 0.999f);
-  std::vector<float> cost(n), dt(n, 1.0f / 15.0f), work(n);
-  for (auto& v : cost) v = c(rng);
-  for (auto _ : state) {
-    work = cost;
-    benchmark::DoNotOptimize(kernels::decayCostsReference(work.data(), dt.data(), n, 0.3f, 0.01f));
-  }
-  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(n));
+  decayBenchmark<kernels::decayCostsReference>(state);
 }
 BENCHMARK(BM_DecayScalarReference)->Arg(1000)->Arg(10000)->Arg(100000);
 

@@ -11,19 +11,12 @@
 #include <sstream>
 
 #include "dangermap/error.hpp"
+#include "file_checks.hpp"
 
 namespace dangermap::io {
 namespace {
 
-void requireReadableFile(const std::string& path, const char* what) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) {
-    throw makeError(what, ": cannot read '", path, "': no such file");
-  }
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw makeError(what, ": cannot read '", path, "': not a regular file");
-  }
-}
+using detail::requireReadableFile;
 
 std::string readWholeFile(const std::string& path, const char* what) {
   std::ifstream in(path, std::ios::binary);

@@ -19,6 +19,7 @@
 
 #include "dangermap/error.hpp"
 #include "dangermap/io/point_cloud_files.hpp"
+#include "file_checks.hpp"
 #include "point_cloud_headers.hpp"
 
 namespace dangermap::io {
@@ -32,17 +33,7 @@ std::string lowerExtension(const std::string& path) {
 }
 
 // Throws unless `path` is a regular file we can open; PCL's own messages are less clear.
-void requireReadableFile(const std::string& path, const char* what) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) {
-    throw makeError(what, ": cannot read '", path, "': no such file");
-  }
-  if (!std::filesystem::is_regular_file(path, ec)) {
-    throw makeError(what, ": cannot read '", path, "': not a regular file");
-  }
-  std::ifstream probe(path, std::ios::binary);
-  if (!probe) throw makeError(what, ": cannot read '", path, "': permission denied or I/O error");
-}
+using detail::requireReadableFile;
 
 Eigen::Isometry3d poseFromViewpoint(const Eigen::Vector4f& origin, const Eigen::Quaternionf& q,
                                     const std::string& path, const char* what) {
