@@ -1,0 +1,153 @@
+#pragma once
+/// @file
+/// Capsules (a segment swept by a sphere): the collision primitive of the robot links.
+/// Point/segment/capsule distances, and the robot self-filter kernel that removes the points
+/// lying inside any of a set of capsules (SIMD, with a plain scalar reference).
+/// All coordinates are metres in one common frame (the robot base frame in dangermap).
+/// Every function here is pure: thread-safe on distinct outputs.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <vector>
+
+#include "dangermap/kernels/types.hpp"
+
+namespace dangermap::kernels {
+
+/// The set of points within `radius` of the segment a–b (a == b: a sphere). Plain data.
+template <typename Scalar>
+struct CapsuleT {
+  using Vector3 = Eigen::Matrix<Scalar, 3, 1>;
+  Vector3 a = Vector3::Zero();  ///< segment start, metres
+  Vector3 b = Vector3::Zero();  ///< segment end, metres
+  Scalar radius = 0;            ///< metres, >= 0
+
+  /// The same capsule in another precision.
+  template <typename Other>
+  CapsuleT<Other> cast() const {
+    return {a.template cast<Other>(), b.template cast<Other>(), static_cast<Other>(radius)};
+  }
+};
+
+using Capsule = CapsuleT<float>;    ///< the filter kernel's precision
+using CapsuleD = CapsuleT<double>;  ///< the robot model's precision
+
+/// Parameter t in [0, 1] of the point of segment a–b nearest to p (0 for a zero-length
+/// segment).
+template <typename Scalar>
+Scalar closestSegmentParameter(const Eigen::Matrix<Scalar, 3, 1>& p,
+                               const Eigen::Matrix<Scalar, 3, 1>& a,
+                               const Eigen::Matrix<Scalar, 3, 1>& b) noexcept {
+  const Eigen::Matrix<Scalar, 3, 1> d = b - a;
+  const Scalar len2 = d.squaredNorm();
+  if (!(len2 > 0)) return 0;
+  return std::clamp((p - a).dot(d) / len2, Scalar(0), Scalar(1));
+}
+
+/// Euclidean distance (metres) from point p to the segment a–b.
+template <typename Scalar>
+Scalar pointSegmentDistance(const Eigen::Matrix<Scalar, 3, 1>& p,
+                            const Eigen::Matrix<Scalar, 3, 1>& a,
+                            const Eigen::Matrix<Scalar, 3, 1>& b) noexcept {
+  const Scalar t = closestSegmentParameter(p, a, b);
+  return (p - (a + t * (b - a))).norm();
+}
+
+/// Minimum distance (metres) between the segments p1–q1 and p2–q2 (Ericson, Real-Time
+/// Collision Detection, 5.1.9; degenerate segments handled).
+template <typename Scalar>
+Scalar segmentSegmentDistance(const Eigen::Matrix<Scalar, 3, 1>& p1,
+                              const Eigen::Matrix<Scalar, 3, 1>& q1,
+                              const Eigen::Matrix<Scalar, 3, 1>& p2,
+                              const Eigen::Matrix<Scalar, 3, 1>& q2) noexcept {
+  const Eigen::Matrix<Scalar, 3, 1> d1 = q1 - p1;
+  const Eigen::Matrix<Scalar, 3, 1> d2 = q2 - p2;
+  const Eigen::Matrix<Scalar, 3, 1> r = p1 - p2;
+  const Scalar a = d1.squaredNorm();
+  const Scalar e = d2.squaredNorm();
+  const Scalar f = d2.dot(r);
+  Scalar s = 0;
+  Scalar t = 0;
+  if (!(a > 0) && !(e > 0)) return r.norm();
+  if (!(a > 0)) {
+    t = std::clamp(f / e, Scalar(0), Scalar(1));
+  } else {
+    const Scalar c = d1.dot(r);
+    if (!(e > 0)) {
+      s = std::clamp(-c / a, Scalar(0), Scalar(1));
+    } else {
+      const Scalar b = d1.dot(d2);
+      const Scalar denom = a * e - b * b;  // >= 0; 0 when parallel
+      s = denom > 0 ? std::clamp((b * f - c * e) / denom, Scalar(0), Scalar(1)) : Scalar(0);
+      t = (b * s + f) / e;
+      if (t < 0) {
+        t = 0;
+        s = std::clamp(-c / a, Scalar(0), Scalar(1));
+      } else if (t > 1) {
+        t = 1;
+        s = std::clamp((b - c) / a, Scalar(0), Scalar(1));
+      }
+    }
+  }
+  return ((p1 + s * d1) - (p2 + t * d2)).norm();
+}
+
+/// Signed distance (metres) from point p to the capsule's surface: negative inside.
+template <typename Scalar>
+Scalar capsulePointDistance(const CapsuleT<Scalar>& c,
+                            const Eigen::Matrix<Scalar, 3, 1>& p) noexcept {
+  return pointSegmentDistance(p, c.a, c.b) - c.radius;
+}
+
+/// Signed minimum distance (metres) between two capsules' surfaces: negative when they
+/// overlap (then minus the depth along the segments' closest points).
+template <typename Scalar>
+Scalar capsuleCapsuleDistance(const CapsuleT<Scalar>& c1, const CapsuleT<Scalar>& c2) noexcept {
+  return segmentSegmentDistance(c1.a, c1.b, c2.a, c2.b) - c1.radius - c2.radius;
+}
+
+/// Signed minimum distance from any of `robot` to any of `others` (+inf if either is empty).
+template <typename Scalar>
+Scalar minCapsuleSetDistance(const std::vector<CapsuleT<Scalar>>& robot,
+                             const std::vector<CapsuleT<Scalar>>& others) noexcept {
+  Scalar best = std::numeric_limits<Scalar>::infinity();
+  for (const auto& r : robot) {
+    for (const auto& o : others) best = std::min(best, capsuleCapsuleDistance(r, o));
+  }
+  return best;
+}
+
+/// True when p lies inside or on capsule c, computed exactly as the filter kernels do (float,
+/// no FMA): t = clamp(((p−a)·d)·(1/|d|²), 0, 1), inside ⇔ |(p−a) − t·d|² <= r². Non-finite
+/// points are never inside.
+bool pointInCapsule(const Capsule& c, float x, float y, float z) noexcept;
+
+/// Removes from `points` (in place, keeping the order of the rest) every point inside or on
+/// the surface of any of the `count` capsules (same frame as the points), with the test of
+/// `pointInCapsule`. Returns the number removed. Non-finite points are kept. AVX2 where the
+/// CPU has it (runtime dispatch), otherwise scalar; the result equals
+/// `removePointsInCapsulesReference` exactly. Not thread-safe on the same cloud.
+std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules,
+                                   std::size_t count) noexcept;
+
+/// `removePointsInCapsules` for a vector of capsules.
+inline std::size_t removePointsInCapsules(PointsSoA& points,
+                                          const std::vector<Capsule>& capsules) noexcept {
+  return removePointsInCapsules(points, capsules.data(), capsules.size());
+}
+
+/// Plain scalar reference of `removePointsInCapsules`; identical result.
+std::size_t removePointsInCapsulesReference(PointsSoA& points, const Capsule* capsules,
+                                            std::size_t count) noexcept;
+
+namespace detail {
+/// `removePointsInCapsules` without the AVX2 kernel (the path of a CPU without AVX2), exposed
+/// so that tests check it on any machine.
+std::size_t removePointsInCapsulesPortable(PointsSoA& points, const Capsule* capsules,
+                                           std::size_t count) noexcept;
+}  // namespace detail
+
+}  // namespace dangermap::kernels
