@@ -15,6 +15,11 @@ if(ENGINE_TESTS)
   target_include_directories(test_engine SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 endif()
 
+file(GLOB PLANNERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/planners/*.cpp)
+if(PLANNERS_TESTS)
+  dangermap_add_test(test_planners SOURCES ${PLANNERS_TESTS} LIBS dangermap::planners)
+endif()
+
 file(GLOB HW_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hw/*.cpp)
 if(HW_TESTS)
   dangermap_add_test(test_hw SOURCES ${HW_TESTS} LIBS dangermap::hw)
@@ -37,4 +42,12 @@ if(TARGET dangermap)
   target_include_directories(test_apps SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
   target_compile_definitions(test_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")
   add_dependencies(test_apps dangermap)
+endif()
+
+# `dangermap robot` and `dangermap sim robot-server` against a simulated UR5 on loopback.
+if(TARGET dangermap)
+  dangermap_add_test(test_robot_apps SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_robot_command.cpp
+    LIBS dangermap::hw)
+  target_compile_definitions(test_robot_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")
+  add_dependencies(test_robot_apps dangermap)
 endif()
