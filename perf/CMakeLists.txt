@@ -11,6 +11,12 @@ foreach(src ${BENCH_SOURCES})
   dangermap_set_target_properties(${name})
 endforeach()
 
+# The robot model benchmark reads config/robots/ur5.urdf.
+if(TARGET bench_robot_model)
+  target_link_libraries(bench_robot_model PRIVATE dangermap::planners)
+  target_compile_definitions(bench_robot_model PRIVATE DANGERMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
+
 # Mapping: OctoMap insertPointCloud against the integrator on the same frames.
 add_executable(compare_mapping compare_mapping.cpp)
 target_link_libraries(compare_mapping PRIVATE dangermap::engine dangermap::hw dangermap::io

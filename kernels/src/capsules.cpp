@@ -58,7 +58,8 @@ inline bool insideAny(const std::vector<CapsuleConstants>& ks, float x, float y,
 }
 
 // Compacts the points from index `from` on, starting to write at `write`; returns the new
-// write position.
+// write position. (GCC does not vectorise this under -ftrapping-math: the clamps' compares
+// may not be speculated. CPUs with AVX2 take the kernel below.)
 std::size_t filterScalar(const std::vector<CapsuleConstants>& ks, PointsSoA& p, std::size_t from,
                          std::size_t write) {
   for (std::size_t i = from; i < p.size(); ++i) {
