@@ -1,6 +1,7 @@
 // Micro-benchmarks of the batched Eq. 1 decay kernel and of whole-frame integration.
 #include <benchmark/benchmark.h>
 
+#include <limits>
 #include <random>
 
 #include "dangermap/engine/integrator.hpp"
@@ -56,6 +57,48 @@ void BM_IntegrateKinectV2Default(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_IntegrateKinectV2Default)->Unit(benchmark::kMillisecond);
+
+// The frames and settings of compare_mapping's discretized run: one Kinect V2 of the rig with
+// the pixels beyond 1.5 m set to NaN, no downsampling or outlier removal, one ray per endpoint
+// voxel, auto backend, one thread. For profiling the path the comparison measures.
+void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
+  auto rig = hw::sim::SimulatedRig::paper(1);
+  std::vector<kernels::Frame> frames;
+  rig.framesUntil(1.0, frames);
+  std::vector<kernels::Frame> kv2;
+  for (const auto& f : frames) {
+    if (f.camera_id != 0) continue;
+    kernels::Frame g = f;
+    const Eigen::Isometry3f T = f.T_base_cam.cast<float>();
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    for (std::size_t i = 0; i < g.points.size(); ++i) {
+      const Eigen::Vector3f p = T * g.points.point(i);
+      if (!(p.squaredNorm() <= 1.5f * 1.5f)) g.points.x[i] = g.points.y[i] = g.points.z[i] = nan;
+    }
+    kv2.push_back(std::move(g));
+  }
+  engine::IntegratorConfig cfg;
+  cfg.num_threads = 1;
+  cfg.preprocess.downsample = false;
+  cfg.preprocess.outlier_stage = engine::OutlierStage::kOff;
+  cfg.preprocess.cropped_points_clear_space = false;
+  engine::Integrator integ(cfg);
+  double stamp = 0.0;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    kernels::Frame& f = kv2[i++ % kv2.size()];  // restamped in place: no copy in the loop
+    stamp += 1.0 / 15.0;
+    f.stamp_s = stamp;
+    benchmark::DoNotOptimize(integ.integrate(f));
+  }
+}
+BENCHMARK(BM_IntegrateKinectV2Comparison)->Unit(benchmark::kMillisecond);
+// A fixed number of frames, so that instruction counts (valgrind --tool=callgrind) compare
+// between builds: the map, and with it the work per frame, grows over the first frames.
+BENCHMARK(BM_IntegrateKinectV2Comparison)
+    ->Name("BM_IntegrateKinectV2Comparison/60frames")
+    ->Iterations(60)
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

@@ -25,6 +25,19 @@ WorkspaceIndex::WorkspaceIndex(const Eigen::Vector3d& lo, const Eigen::Vector3d&
                     " voxels is too large for a direct-mapped index (max 2^28 cells)");
   }
   costed_.assign(static_cast<std::size_t>(cells), 0);
+  div_x_ = Divisor::of(static_cast<std::uint32_t>(nx_));
+  div_y_ = Divisor::of(static_cast<std::uint32_t>(ny_));
+}
+
+WorkspaceIndex::Divisor WorkspaceIndex::Divisor::of(std::uint32_t d) noexcept {
+  // With l = ceil(log2 d) and N = 28 numerator bits, mul = floor(2^(N+l) / d) + 1 satisfies
+  // mul·d − 2^(N+l) ≤ d ≤ 2^l, which makes the quotient exact; mul < 2^29, so n·mul < 2^57.
+  unsigned l = 0;
+  while ((std::uint64_t{1} << l) < d) ++l;
+  Divisor out;
+  out.shift = 28 + l;
+  out.mul = (std::uint64_t{1} << out.shift) / d + 1;
+  return out;
 }
 
 DangerMap::DangerMap(const MapConfig& config) : MapReader((config.validate(), config)) {}

@@ -102,6 +102,10 @@ const char* toString(FrameStatus s) {
 
 /// Per-frame working memory, reused across frames of the same slot.
 struct Integrator::Scratch {
+  std::vector<PointsSoA> part;  // transformed ranges of the input, before joining into `all`
+  std::vector<std::vector<std::uint32_t>> part_pixel;
+  std::vector<kernels::CropStats> part_stats;
+  std::vector<std::size_t> part_offset;
   PointsSoA all, inside, pass, tmp;
   std::vector<std::uint32_t> all_pixel, inside_pixel, pass_pixel;
   std::vector<std::uint8_t> mask;
@@ -115,10 +119,11 @@ struct Integrator::Scratch {
   tbb::enumerable_thread_specific<std::vector<VoxelKey>> local_keys;
   std::vector<float> px_depth;          // projective: camera depth of the ray end, -1 = none
   std::vector<std::uint32_t> px_index;  // projective: the pixel's ray end in `all`
-  std::vector<float> tile_depth;        // projective: deepest ray end per 8×8 pixel tile
+  std::vector<float> tile_depth;        // projective: deepest ray end per 4×4 pixel tile
   // Fused voxelisation (downsample at the map resolution, centroid outlier test).
-  std::vector<std::uint32_t> slot;  // per workspace cell: index into voxels
-  std::vector<VoxelKey> voxels;     // unique workspace voxels of the frame
+  std::vector<std::uint32_t> slot;          // per workspace cell: index into voxels
+  std::vector<std::uint32_t> unique_cells;  // workspace cells of the frame, first-seen order
+  std::vector<VoxelKey> voxels;             // unique workspace voxels of the frame
   std::vector<float> sum_x, sum_y, sum_z;
   std::vector<std::uint32_t> count;
   std::vector<float> mean_dist;
@@ -285,40 +290,38 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
                                               wp, lin + r.begin());
                     });
 
-  // Pass 2: unique voxels (and centroid sums) through the cells' stamps. Neighbouring pixels
-  // mostly share a voxel, so the previous one is remembered.
-  std::uint32_t last_cell = kNotInside, last_slot = 0;
+  // Pass 2: unique voxels (and centroid sums) through the cells' stamps, branch-free on
+  // the voxel test (neighbouring pixels alternate between voxels unpredictably). The cells
+  // are collected first and turned into keys in one pass afterwards.
   VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
+  s.unique_cells.resize(n);
+  if (centroids) {
+    s.sum_x.resize(n);
+    s.sum_y.resize(n);
+    s.sum_z.resize(n);
+    s.count.resize(n);
+  }
+  std::uint32_t* cells = s.unique_cells.data();
+  std::uint32_t* occ = s.occ_stamp.data();
+  std::uint32_t* slot = s.slot.data();
+  std::size_t nu = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint32_t cell = lin[i];
     if (cell != kNotInside) {
-      std::uint32_t j = last_slot;
-      if (cell != last_cell) {
-        if (s.occ_stamp[cell] != gen) {
-          s.occ_stamp[cell] = gen;
-          j = static_cast<std::uint32_t>(s.voxels.size());
-          s.slot[cell] = j;
-          s.voxels.push_back(ws.key(cell));
-          if (centroids) {
-            s.sum_x.push_back(0.0f);
-            s.sum_y.push_back(0.0f);
-            s.sum_z.push_back(0.0f);
-            s.count.push_back(0);
-          }
-        } else {
-          j = s.slot[cell];
-        }
-        last_cell = cell;
-        last_slot = j;
-      }
+      const bool fresh = occ[cell] != gen;
+      occ[cell] = gen;
+      cells[nu] = cell;
       if (centroids) {
-        s.sum_x[j] += X[i];
-        s.sum_y[j] += Y[i];
-        s.sum_z[j] += Z[i];
-        ++s.count[j];
+        const std::uint32_t j = fresh ? static_cast<std::uint32_t>(nu) : slot[cell];
+        slot[cell] = j;
+        s.sum_x[j] = (fresh ? 0.0f : s.sum_x[j]) + X[i];
+        s.sum_y[j] = (fresh ? 0.0f : s.sum_y[j]) + Y[i];
+        s.sum_z[j] = (fresh ? 0.0f : s.sum_z[j]) + Z[i];
+        s.count[j] = (fresh ? 0u : s.count[j]) + 1u;
       } else if (exact) {
         s.inside.push_back(X[i], Y[i], Z[i]);
       }
+      nu += fresh ? 1 : 0;
       continue;
     }
     ++st.cropped;
@@ -333,6 +336,14 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
     if (k == last_pass) continue;
     last_pass = k;
     passVoxel(k);
+  }
+  s.voxels.resize(nu);
+  for (std::size_t j = 0; j < nu; ++j) s.voxels[j] = ws.key(cells[j]);
+  if (centroids) {
+    s.sum_x.resize(nu);
+    s.sum_y.resize(nu);
+    s.sum_z.resize(nu);
+    s.count.resize(nu);
   }
 
   // Outlier test on the leaf centroids (the fast mode of PreprocessConfig): PCL's statistic,
@@ -503,12 +514,50 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   kernels::CropParams range_only = pre.crop;
   range_only.radius_m = 0.0f;
   range_only.use_box = false;
-  s.all.clear();
-  s.all_pixel.clear();
-  const kernels::CropStats cs =
-      kernels::transformCrop(f.points, T, range_only, s.all, track_pixels ? &s.all_pixel : nullptr);
-  st.non_finite = cs.non_finite;
-  st.out_of_range = cs.out_of_range;
+  constexpr std::size_t kRange = 32768;
+  if (tbb::this_task_arena::max_concurrency() == 1 || f.points.size() <= kRange) {
+    s.all.clear();
+    s.all_pixel.clear();
+    const kernels::CropStats cs = kernels::transformCrop(f.points, T, range_only, s.all,
+                                                         track_pixels ? &s.all_pixel : nullptr);
+    st.non_finite = cs.non_finite;
+    st.out_of_range = cs.out_of_range;
+  } else {
+    // In ranges over the threads, each into its own buffer, then joined in input order
+    // (`all` is resized, not cleared, so that only its growth is zero-filled).
+    const std::size_t n_in = f.points.size();
+    const std::size_t parts = (n_in + kRange - 1) / kRange;
+    if (s.part.size() < parts) {
+      s.part.resize(parts);
+      s.part_pixel.resize(parts);
+    }
+    s.part_stats.assign(parts, {});
+    tbb::parallel_for(std::size_t{0}, parts, [&](std::size_t q) {
+      s.part[q].clear();
+      s.part_pixel[q].clear();
+      s.part_stats[q] =
+          kernels::transformCropRange(f.points, q * kRange, (q + 1) * kRange, T, range_only,
+                                      s.part[q], track_pixels ? &s.part_pixel[q] : nullptr);
+    });
+    std::vector<std::size_t>& offset = s.part_offset;
+    offset.assign(parts + 1, 0);
+    for (std::size_t q = 0; q < parts; ++q) {
+      offset[q + 1] = offset[q] + s.part[q].size();
+      st.non_finite += s.part_stats[q].non_finite;
+      st.out_of_range += s.part_stats[q].out_of_range;
+    }
+    s.all.resize(offset[parts]);
+    if (track_pixels) s.all_pixel.resize(offset[parts]);
+    tbb::parallel_for(std::size_t{0}, parts, [&](std::size_t q) {
+      const PointsSoA& from = s.part[q];
+      std::copy(from.x.begin(), from.x.end(), s.all.x.begin() + offset[q]);
+      std::copy(from.y.begin(), from.y.end(), s.all.y.begin() + offset[q]);
+      std::copy(from.z.begin(), from.z.end(), s.all.z.begin() + offset[q]);
+      if (track_pixels) {
+        std::copy(s.part_pixel[q].begin(), s.part_pixel[q].end(), s.all_pixel.begin() + offset[q]);
+      }
+    });
+  }
 
   const double res = config_.map.resolution_m;
   const double inv_res = 1.0 / res;
@@ -795,19 +844,29 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                           pixel_rays += rays_here;
                         });
       st.rays = pixel_rays.load();
-      // Deepest ray end per 8×8 tile of pixels.
-      constexpr int kTileShift = 3;
-      const int tiles_w = (f.camera.width + 7) >> kTileShift;
-      const int tiles_h = (f.camera.height + 7) >> kTileShift;
+      // Deepest ray end per 4×4 tile of pixels.
+      constexpr int kTileShift = 2;
+      const int tiles_w = (f.camera.width + (1 << kTileShift) - 1) >> kTileShift;
+      const int tiles_h = (f.camera.height + (1 << kTileShift) - 1) >> kTileShift;
       s.tile_depth.assign(static_cast<std::size_t>(tiles_w) * tiles_h, -1.0f);
       tbb::parallel_for(0, tiles_h, [&](int tv) {
+        // Column maxima over the tile row's pixel rows (element-wise, vectorised), then the
+        // maximum of each run of 8 columns.
         float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
+        thread_local std::vector<float> col;
+        const int W = f.camera.width;
+        col.assign(static_cast<std::size_t>(tiles_w) << kTileShift, -1.0f);
         const int v_end = std::min(f.camera.height, (tv + 1) << kTileShift);
         for (int v = tv << kTileShift; v < v_end; ++v) {
-          const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * f.camera.width;
-          for (int uu = 0; uu < f.camera.width; ++uu) {
-            row[uu >> kTileShift] = std::max(row[uu >> kTileShift], d[uu]);
-          }
+          const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * W;
+          float* c = col.data();
+          for (int uu = 0; uu < W; ++uu) c[uu] = d[uu] > c[uu] ? d[uu] : c[uu];
+        }
+        for (int tu = 0; tu < tiles_w; ++tu) {
+          const float* c = col.data() + (static_cast<std::size_t>(tu) << kTileShift);
+          float m = c[0];
+          for (int k = 1; k < (1 << kTileShift); ++k) m = c[k] > m ? c[k] : m;
+          row[tu] = m;
         }
       });
       s.box_keys.clear();
@@ -862,7 +921,27 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               const float zcut = zmin - 1e-3f;
               // A ray that ends before the box's nearest depth cannot cross it: whole tiles
               // are skipped on their deepest ray, then pixels on their own depth.
+              // Whether the ray of pixel p crosses the box (and does not end in it).
+              auto crosses = [&](std::size_t p) {
+                if (!(s.px_depth[p] >= zcut)) return false;
+                const std::uint32_t ray = s.px_index[p];
+                const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+                return segmentCrossesBox(origin, e, lo, hi) &&
+                       !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
+              };
+              // Most boxes that are seen free are crossed by the ray through their centre's
+              // pixel; try it before scanning the footprint (the answer is the same: that
+              // pixel is part of the scan).
               bool found = false;
+              const Eigen::Vector3f qc = T_cam_base * (lo + Eigen::Vector3f::Constant(0.5f * fres));
+              if (qc.z() > 1e-4f) {
+                const float uc = fx * qc.x() / qc.z() + cx, vc = fy * qc.y() / qc.z() + cy;
+                const int ui = static_cast<int>(std::lround(uc)),
+                          vi = static_cast<int>(std::lround(vc));
+                if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
+                  found = crosses(static_cast<std::size_t>(vi) * W + ui);
+                }
+              }
               for (int tv = v0 >> kTileShift; tv <= (v1 >> kTileShift) && !found; ++tv) {
                 for (int tu = u0 >> kTileShift; tu <= (u1 >> kTileShift) && !found; ++tu) {
                   if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
@@ -874,14 +953,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                   const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
                   for (int v = va; v <= vb && !found; ++v) {
                     for (int uu = ua; uu <= ub; ++uu) {
-                      const std::size_t p = static_cast<std::size_t>(v) * W + uu;
-                      if (!(s.px_depth[p] >= zcut)) continue;
-                      const std::uint32_t ray = s.px_index[p];
-                      const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-                      if (!segmentCrossesBox(origin, e, lo, hi)) continue;
-                      if (kernels::pointToKey(e.cast<double>(), inv_res) == k) continue;
-                      found = true;
-                      break;
+                      if (crosses(static_cast<std::size_t>(v) * W + uu)) {
+                        found = true;
+                        break;
+                      }
                     }
                   }
                 }

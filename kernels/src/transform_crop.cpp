@@ -261,11 +261,13 @@ inline std::int32_t keyOf(float c, double inv_resolution) {
                                                   : std::numeric_limits<std::int32_t>::min();
 }
 
-CropStats transformCropBlocks(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
-                              const CropParams& params, PointsSoA& out,
-                              std::vector<std::uint32_t>* kept_index, bool simd) {
+CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_t end,
+                              const Eigen::Isometry3f& T_base_cam, const CropParams& params,
+                              PointsSoA& out, std::vector<std::uint32_t>* kept_index, bool simd) {
   const CropConstants k = makeConstants(T_base_cam, params);
-  const std::size_t n = in.size();
+  end = std::min(end, in.size());
+  begin = std::min(begin, end);
+  const std::size_t n = end - begin;
   CropStats stats;
   stats.input = n;
   if (n == 0) return stats;
@@ -279,8 +281,8 @@ CropStats transformCropBlocks(const PointsSoA& in, const Eigen::Isometry3f& T_ba
   reserveFor(out.z);
   if (kept_index != nullptr) reserveFor(*kept_index);
   BlockBuffers buf;
-  for (std::size_t first = 0; first < n; first += kBlock) {
-    const std::size_t m = std::min(kBlock, n - first);
+  for (std::size_t first = begin; first < end; first += kBlock) {
+    const std::size_t m = std::min(kBlock, end - first);
     const std::uint32_t first_index = static_cast<std::uint32_t>(first);
     const float* x = in.x.data() + first;
     const float* y = in.y.data() + first;
@@ -330,13 +332,19 @@ void computeKeysBlocks(const PointsSoA& points, double inv_resolution,
 CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                         const CropParams& params, PointsSoA& out,
                         std::vector<std::uint32_t>* kept_index) noexcept {
-  return transformCropBlocks(in, T_base_cam, params, out, kept_index, haveAvx2());
+  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, haveAvx2());
+}
+
+CropStats transformCropRange(const PointsSoA& in, std::size_t begin, std::size_t end,
+                             const Eigen::Isometry3f& T_base_cam, const CropParams& params,
+                             PointsSoA& out, std::vector<std::uint32_t>* kept_index) noexcept {
+  return transformCropBlocks(in, begin, end, T_base_cam, params, out, kept_index, haveAvx2());
 }
 
 CropStats detail::transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                         const CropParams& params, PointsSoA& out,
                                         std::vector<std::uint32_t>* kept_index) noexcept {
-  return transformCropBlocks(in, T_base_cam, params, out, kept_index, false);
+  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, false);
 }
 
 CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,

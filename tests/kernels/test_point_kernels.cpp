@@ -174,6 +174,44 @@ TEST(TransformCropTest, RandomCloudsMatchReference) {
   }
 }
 
+TEST(TransformCropTest, RangesConcatenateToTheWholeFrame) {
+  PointsSoA in = randomCloud(20011, 2.5f, 9);
+  addNonFinite(in, 300, 19);
+  const Eigen::Isometry3f T = somePose(0.4f, {0.3f, 1.0f, 0.2f}, {0.2f, 0.1f, -0.3f});
+  CropParams params;
+  params.radius_m = 1.5f;
+  PointsSoA whole;
+  std::vector<std::uint32_t> whole_index;
+  const CropStats all = transformCropReference(in, T, params, whole, &whole_index);
+  for (const std::size_t step :
+       {std::size_t{1}, std::size_t{7}, std::size_t{4096}, std::size_t{5000}, std::size_t{30000}}) {
+    PointsSoA joined;
+    std::vector<std::uint32_t> joined_index;
+    CropStats sum;
+    for (std::size_t b = 0; b < in.size(); b += step) {
+      PointsSoA part;  // each range into its own output, as threads would
+      std::vector<std::uint32_t> part_index;
+      const CropStats st = transformCropRange(in, b, b + step, T, params, part, &part_index);
+      EXPECT_EQ(st.input, std::min(step, in.size() - b));
+      sum.input += st.input;
+      sum.non_finite += st.non_finite;
+      sum.out_of_range += st.out_of_range;
+      sum.cropped += st.cropped;
+      sum.kept += st.kept;
+      joined.x.insert(joined.x.end(), part.x.begin(), part.x.end());
+      joined.y.insert(joined.y.end(), part.y.begin(), part.y.end());
+      joined.z.insert(joined.z.end(), part.z.begin(), part.z.end());
+      joined_index.insert(joined_index.end(), part_index.begin(), part_index.end());
+    }
+    expectSameStats(sum, all);
+    expectSameCloud(joined, whole);
+    EXPECT_EQ(joined_index, whole_index) << "step " << step;
+  }
+  PointsSoA none;
+  EXPECT_EQ(transformCropRange(in, in.size() + 5, in.size() + 9, T, params, none).input, 0u);
+  EXPECT_TRUE(none.empty());
+}
+
 TEST(TransformCropTest, NonFiniteCountedBeforeRangeAndCrop) {
   PointsSoA in;
   in.push_back(kNaN, 0.0f, 0.0f);

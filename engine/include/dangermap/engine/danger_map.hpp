@@ -33,12 +33,15 @@ class WorkspaceIndex {
                (static_cast<std::size_t>(k.y - min_.y) +
                 static_cast<std::size_t>(ny_) * static_cast<std::size_t>(k.z - min_.z));
   }
-  /// Key of linear index i.
+  /// Key of linear index i (< cellCount()). Divides by multiplying with precomputed
+  /// reciprocals (exact for every index below 2^28), not with integer division.
   VoxelKey key(std::size_t i) const noexcept {
-    const auto x = static_cast<std::int32_t>(i % nx_);
-    const auto y = static_cast<std::int32_t>((i / nx_) % ny_);
-    const auto z = static_cast<std::int32_t>(i / (static_cast<std::size_t>(nx_) * ny_));
-    return {min_.x + x, min_.y + y, min_.z + z};
+    const auto n = static_cast<std::uint64_t>(i);
+    const std::uint64_t yz = (n * div_x_.mul) >> div_x_.shift;  // i / nx
+    const std::uint64_t z = (yz * div_y_.mul) >> div_y_.shift;  // i / (nx·ny)
+    const auto x = static_cast<std::int32_t>(n - yz * static_cast<std::uint64_t>(nx_));
+    const auto y = static_cast<std::int32_t>(yz - z * static_cast<std::uint64_t>(ny_));
+    return {min_.x + x, min_.y + y, min_.z + static_cast<std::int32_t>(z)};
   }
   std::size_t cellCount() const noexcept { return costed_.size(); }
   /// 1 where the voxel has cost > 0.
@@ -52,8 +55,15 @@ class WorkspaceIndex {
   int nz() const noexcept { return nz_; }
 
  private:
+  /// floor(n / d) = (n·mul) >> shift for every n < 2^28 (Granlund–Montgomery).
+  struct Divisor {
+    std::uint64_t mul = 1;
+    unsigned shift = 0;
+    static Divisor of(std::uint32_t d) noexcept;
+  };
   VoxelKey min_;
   int nx_ = 0, ny_ = 0, nz_ = 0;
+  Divisor div_x_, div_y_;
   std::vector<std::uint8_t> costed_;
 };
 

@@ -43,6 +43,14 @@ CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam
                         const CropParams& params, PointsSoA& out,
                         std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
 
+/// `transformCrop` of the input points [begin, end) only (clamped to the input), with the
+/// kept indices counted from the start of `in`; `CropStats::input` is the range's size.
+/// Lets callers split one frame over threads, each range into its own output.
+CropStats transformCropRange(const PointsSoA& in, std::size_t begin, std::size_t end,
+                             const Eigen::Isometry3f& T_base_cam, const CropParams& params,
+                             PointsSoA& out,
+                             std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+
 /// Plain scalar reference of `transformCrop`; identical output.
 CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                  const CropParams& params, PointsSoA& out,
