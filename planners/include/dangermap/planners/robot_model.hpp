@@ -62,7 +62,8 @@ class RobotModel {
  public:
   /// Loads a URDF file. Throws dangermap::Error naming the file and the offending element
   /// for an unreadable or malformed file, a missing link or joint, a branching (non-serial)
-  /// tree, an unsupported joint type or geometry, or bad limits.
+  /// tree, an unsupported joint type or geometry, or bad limits. Safe to call from several
+  /// threads: urdfdom's process-wide log handler is swapped under a lock while parsing.
   static RobotModel fromFile(const std::string& path, const RobotModelConfig& config = {});
   /// Loads URDF text; errors as `fromFile`.
   static RobotModel fromString(const std::string& urdf_xml, const RobotModelConfig& config = {});
