@@ -7,6 +7,7 @@
 /// Every function here is pure: thread-safe on distinct outputs.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -120,6 +121,91 @@ Scalar minCapsuleSetDistance(const std::vector<CapsuleT<Scalar>>& robot,
   return best;
 }
 
+/// Signed distance (metres) between the surfaces of capsule c and the sphere of `radius`
+/// centred at `centre`: negative when they overlap (minus the depth along the centre line).
+template <typename Scalar>
+Scalar capsuleSphereDistance(const CapsuleT<Scalar>& c, const Eigen::Matrix<Scalar, 3, 1>& centre,
+                             Scalar radius) noexcept {
+  return pointSegmentDistance(centre, c.a, c.b) - c.radius - radius;
+}
+
+/// Euclidean distance (metres, >= 0) from point p to the axis-aligned box [−half, +half]
+/// (box frame; 0 inside or on the box).
+template <typename Scalar>
+Scalar pointBoxDistance(const Eigen::Matrix<Scalar, 3, 1>& p_box,
+                        const Eigen::Matrix<Scalar, 3, 1>& half_extents) noexcept {
+  return (p_box.cwiseAbs() - half_extents).cwiseMax(Scalar(0)).norm();
+}
+
+/// Exact minimum Euclidean distance (metres, >= 0; 0 when they touch or intersect) between
+/// the segment a–b and the axis-aligned box [−half, +half], everything in the box frame.
+/// The squared distance along the segment is convex and, between the parameters where the
+/// segment crosses one of the six face planes, a single quadratic: it is minimised in closed
+/// form on each such piece. Half extents may be 0 (a rectangle, a line, a point).
+template <typename Scalar>
+Scalar segmentBoxDistance(const Eigen::Matrix<Scalar, 3, 1>& a_box,
+                          const Eigen::Matrix<Scalar, 3, 1>& b_box,
+                          const Eigen::Matrix<Scalar, 3, 1>& half_extents) noexcept {
+  const Eigen::Matrix<Scalar, 3, 1> d = b_box - a_box;
+  Scalar breaks[8];
+  int n = 0;
+  breaks[n++] = 0;
+  for (int i = 0; i < 3; ++i) {
+    if (d[i] == 0) continue;
+    for (const Scalar bound : {-half_extents[i], half_extents[i]}) {
+      const Scalar t = (bound - a_box[i]) / d[i];
+      if (!(t > 0 && t < 1)) continue;
+      int k = n++;  // insertion keeps `breaks` sorted (at most 8 entries)
+      for (; k > 0 && breaks[k - 1] > t; --k) breaks[k] = breaks[k - 1];
+      breaks[k] = t;
+    }
+  }
+  breaks[n++] = 1;
+  Scalar best = std::numeric_limits<Scalar>::infinity();
+  for (int k = 0; k + 1 < n; ++k) {
+    const Scalar t0 = breaks[k];
+    const Scalar t1 = breaks[k + 1];
+    // On (t0, t1) each coordinate is below, inside or above its slab throughout; the squared
+    // distance is Σ over the coordinates outside of (a_i + t·d_i − bound_i)², i.e. A·t² + B·t + C.
+    const Scalar tm = Scalar(0.5) * (t0 + t1);
+    Scalar qa = 0;
+    Scalar qb = 0;
+    for (int i = 0; i < 3; ++i) {
+      const Scalar x = a_box[i] + tm * d[i];
+      Scalar bound;
+      if (x > half_extents[i]) {
+        bound = half_extents[i];
+      } else if (x < -half_extents[i]) {
+        bound = -half_extents[i];
+      } else {
+        continue;
+      }
+      const Scalar e = a_box[i] - bound;
+      qa += d[i] * d[i];
+      qb += 2 * d[i] * e;
+    }
+    Scalar t = t0;
+    if (qa > 0) t = std::clamp(-qb / (2 * qa), t0, t1);
+    best = std::min({best, pointBoxDistance<Scalar>(a_box + t * d, half_extents),
+                     pointBoxDistance<Scalar>(a_box + t0 * d, half_extents),
+                     pointBoxDistance<Scalar>(a_box + t1 * d, half_extents)});
+  }
+  return best;
+}
+
+/// Distance (metres) between the surfaces of capsule c and a box of edge lengths `size`
+/// posed at `T_frame_box` (c in the same frame): the exact segment–box distance minus the
+/// capsule radius. Positive when apart; when they overlap the value is negative but not a
+/// penetration depth (it bottoms out at −radius once the capsule's axis touches the box).
+template <typename Scalar>
+Scalar capsuleBoxDistance(
+    const CapsuleT<Scalar>& c, const Eigen::Matrix<Scalar, 3, 1>& size,
+    const Eigen::Transform<Scalar, 3, Eigen::Isometry>& T_frame_box) noexcept {
+  const Eigen::Transform<Scalar, 3, Eigen::Isometry> T_box_frame = T_frame_box.inverse();
+  return segmentBoxDistance<Scalar>(T_box_frame * c.a, T_box_frame * c.b, Scalar(0.5) * size) -
+         c.radius;
+}
+
 /// True when p lies inside or on capsule c, computed exactly as the filter kernels do (float,
 /// no FMA): t = clamp(((p−a)·d)·(1/|d|²), 0, 1), inside ⇔ |(p−a) − t·d|² <= r². Non-finite
 /// points are never inside.
@@ -130,8 +216,11 @@ bool pointInCapsule(const Capsule& c, float x, float y, float z) noexcept;
 /// `pointInCapsule`. Returns the number removed. Non-finite points are kept. AVX2 where the
 /// CPU has it (runtime dispatch), otherwise scalar; the result equals
 /// `removePointsInCapsulesReference` exactly. Not thread-safe on the same cloud.
-std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules,
-                                   std::size_t count) noexcept;
+/// `tags`, when given and of the points' size, is one value per point (e.g. its pixel)
+/// compacted alongside, so it still names the kept points afterwards; of another size it is
+/// left alone.
+std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules, std::size_t count,
+                                   std::vector<std::uint32_t>* tags = nullptr) noexcept;
 
 /// `removePointsInCapsules` for a vector of capsules.
 inline std::size_t removePointsInCapsules(PointsSoA& points,
@@ -141,13 +230,15 @@ inline std::size_t removePointsInCapsules(PointsSoA& points,
 
 /// Plain scalar reference of `removePointsInCapsules`; identical result.
 std::size_t removePointsInCapsulesReference(PointsSoA& points, const Capsule* capsules,
-                                            std::size_t count) noexcept;
+                                            std::size_t count,
+                                            std::vector<std::uint32_t>* tags = nullptr) noexcept;
 
 namespace detail {
 /// `removePointsInCapsules` without the AVX2 kernel (the path of a CPU without AVX2), exposed
 /// so that tests check it on any machine.
 std::size_t removePointsInCapsulesPortable(PointsSoA& points, const Capsule* capsules,
-                                           std::size_t count) noexcept;
+                                           std::size_t count,
+                                           std::vector<std::uint32_t>* tags = nullptr) noexcept;
 }  // namespace detail
 
 }  // namespace dangermap::kernels
