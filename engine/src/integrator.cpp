@@ -96,6 +96,8 @@ const char* toString(FrameStatus s) {
       return "bad_camera";
     case FrameStatus::kBadStamp:
       return "bad_stamp";
+    case FrameStatus::kNoRobotState:
+      return "no_robot_state";
   }
   return "?";
 }
@@ -132,6 +134,7 @@ struct Integrator::Scratch {
   std::vector<std::uint32_t> far_stamp;
   std::vector<VoxelKey> pass_voxels;
   std::vector<std::uint32_t> slot_of_point;
+  std::vector<kernels::Capsule> body;  // the robot at this frame's stamp (self-filter)
   kernels::VoxelBoxScene boxes;
   std::vector<VoxelKey> box_keys;
   std::vector<kernels::Segment> segments;
@@ -557,6 +560,12 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         std::copy(s.part_pixel[q].begin(), s.part_pixel[q].end(), s.all_pixel.begin() + offset[q]);
       }
     });
+  }
+
+  // Robot self-filter (paper III-E): the body's own points go before anything else.
+  if (!s.body.empty()) {
+    st.self_filtered = kernels::removePointsInCapsules(s.all, s.body.data(), s.body.size(),
+                                                       track_pixels ? &s.all_pixel : nullptr);
   }
 
   const double res = config_.map.resolution_m;
@@ -1003,7 +1012,15 @@ std::vector<FrameStats> Integrator::integrateBatch(
   });
   for (const std::size_t i : by_stamp) {
     const auto& f = *frames[i];
-    const FrameStatus status = check(f, last);
+    FrameStatus status = check(f, last);
+    if (status == FrameStatus::kIntegrated && robot_body_) {
+      // The robot at the frame's stamp, into the scratch slot the frame will use.
+      auto& body = impl_->slot(order.size()).body;
+      body.clear();
+      if (!robot_body_(f.stamp_s, body)) status = FrameStatus::kNoRobotState;
+    } else if (status == FrameStatus::kIntegrated) {
+      impl_->slot(order.size()).body.clear();
+    }
     stats[i].status = status;
     stats[i].camera_id = f.camera_id;
     stats[i].stamp_s = f.stamp_s;
@@ -1040,6 +1057,7 @@ std::vector<FrameStats> Integrator::integrateBatch(
     counters_.points_in += s.points_in;
     counters_.points_non_finite += s.non_finite;
     counters_.points_out_of_range += s.out_of_range;
+    counters_.points_self_filtered += s.self_filtered;
     switch (s.status) {
       case FrameStatus::kIntegrated:
         ++counters_.frames_integrated;
@@ -1055,6 +1073,9 @@ std::vector<FrameStats> Integrator::integrateBatch(
         break;
       case FrameStatus::kBadStamp:
         ++counters_.frames_bad_stamp;
+        break;
+      case FrameStatus::kNoRobotState:
+        ++counters_.frames_no_robot_state;
         break;
     }
     s.total_ms = msSince(t0);

@@ -60,14 +60,15 @@ inline bool insideAny(const std::vector<CapsuleConstants>& ks, float x, float y,
 // Compacts the points from index `from` on, starting to write at `write`; returns the new
 // write position. (GCC does not vectorise this under -ftrapping-math: the clamps' compares
 // may not be speculated. CPUs with AVX2 take the kernel below.)
-std::size_t filterScalar(const std::vector<CapsuleConstants>& ks, PointsSoA& p, std::size_t from,
-                         std::size_t write) {
+std::size_t filterScalar(const std::vector<CapsuleConstants>& ks, PointsSoA& p, std::uint32_t* tag,
+                         std::size_t from, std::size_t write) {
   for (std::size_t i = from; i < p.size(); ++i) {
     const float x = p.x[i], y = p.y[i], z = p.z[i];
     if (insideAny(ks, x, y, z)) continue;
     p.x[write] = x;
     p.y[write] = y;
     p.z[write] = z;
+    if (tag != nullptr) tag[write] = tag[i];
     ++write;
   }
   return write;
@@ -98,7 +99,7 @@ alignas(32) constexpr PermuteTable kPermute = makePermuteTable();
 // broadcast from memory in the inner loop (one vbroadcastss each), which keeps no
 // over-aligned temporaries around.
 __attribute__((target("avx2"))) std::size_t filterAvx2(const std::vector<CapsuleConstants>& ks,
-                                                       PointsSoA& p) {
+                                                       PointsSoA& p, std::uint32_t* tag) {
   const __m256 zero = _mm256_setzero_ps();
   const __m256 one = _mm256_set1_ps(1.0f);
   float* x = p.x.data();
@@ -140,9 +141,14 @@ __attribute__((target("avx2"))) std::size_t filterAvx2(const std::vector<Capsule
     _mm256_storeu_ps(x + write, _mm256_permutevar8x32_ps(px, perm));
     _mm256_storeu_ps(y + write, _mm256_permutevar8x32_ps(py, perm));
     _mm256_storeu_ps(z + write, _mm256_permutevar8x32_ps(pz, perm));
+    if (tag != nullptr) {
+      const __m256i t = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(tag + i));
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(tag + write),
+                          _mm256_permutevar8x32_epi32(t, perm));
+    }
     write += static_cast<std::size_t>(__builtin_popcount(keep));
   }
-  return filterScalar(ks, p, i, write);
+  return filterScalar(ks, p, tag, i, write);
 }
 
 #endif  // DANGERMAP_X86
@@ -154,10 +160,16 @@ std::vector<CapsuleConstants> makeAll(const Capsule* capsules, std::size_t count
   return ks;
 }
 
-std::size_t finish(PointsSoA& p, std::size_t kept) {
+std::size_t finish(PointsSoA& p, std::vector<std::uint32_t>* tags, std::size_t kept) {
   const std::size_t removed = p.size() - kept;
   p.resize(kept);
+  if (tags != nullptr) tags->resize(kept);
   return removed;
+}
+
+// The tags' storage when they follow the points, else null.
+std::uint32_t* tagData(const PointsSoA& p, std::vector<std::uint32_t>* tags) {
+  return tags != nullptr && tags->size() == p.size() ? tags->data() : nullptr;
 }
 
 }  // namespace
@@ -166,34 +178,47 @@ bool pointInCapsule(const Capsule& c, float x, float y, float z) noexcept {
   return inside(makeConstants(c), x, y, z);
 }
 
-std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules,
-                                   std::size_t count) noexcept {
+std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules, std::size_t count,
+                                   std::vector<std::uint32_t>* tags) noexcept {
   if (count == 0 || points.empty()) return 0;
+  if (tags != nullptr && tags->size() != points.size()) tags = nullptr;
 #ifdef DANGERMAP_X86
-  if (detail::haveAvx2()) return finish(points, filterAvx2(makeAll(capsules, count), points));
+  if (detail::haveAvx2()) {
+    return finish(points, tags,
+                  filterAvx2(makeAll(capsules, count), points, tagData(points, tags)));
+  }
 #endif
-  return detail::removePointsInCapsulesPortable(points, capsules, count);
+  return detail::removePointsInCapsulesPortable(points, capsules, count, tags);
 }
 
 std::size_t detail::removePointsInCapsulesPortable(PointsSoA& points, const Capsule* capsules,
-                                                   std::size_t count) noexcept {
+                                                   std::size_t count,
+                                                   std::vector<std::uint32_t>* tags) noexcept {
   if (count == 0 || points.empty()) return 0;
-  return finish(points, filterScalar(makeAll(capsules, count), points, 0, 0));
+  if (tags != nullptr && tags->size() != points.size()) tags = nullptr;
+  return finish(points, tags,
+                filterScalar(makeAll(capsules, count), points, tagData(points, tags), 0, 0));
 }
 
 std::size_t removePointsInCapsulesReference(PointsSoA& points, const Capsule* capsules,
-                                            std::size_t count) noexcept {
+                                            std::size_t count,
+                                            std::vector<std::uint32_t>* tags) noexcept {
+  const bool with_tags = tags != nullptr && tags->size() == points.size();
   PointsSoA kept;
+  std::vector<std::uint32_t> kept_tags;
   kept.reserve(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) {
     bool in = false;
     for (std::size_t c = 0; c < count && !in; ++c) {
       in = pointInCapsule(capsules[c], points.x[i], points.y[i], points.z[i]);
     }
-    if (!in) kept.push_back(points.x[i], points.y[i], points.z[i]);
+    if (in) continue;
+    kept.push_back(points.x[i], points.y[i], points.z[i]);
+    if (with_tags) kept_tags.push_back((*tags)[i]);
   }
   const std::size_t removed = points.size() - kept.size();
   points = std::move(kept);
+  if (with_tags) *tags = std::move(kept_tags);
   return removed;
 }
 

@@ -93,6 +93,40 @@ TEST(Capsules, FilterSimdAndPortableEqualReferenceOnRandomAndEdgePoints) {
   EXPECT_EQ(non_finite, 3u);
 }
 
+TEST(Capsules, FilterCompactsTagsAlongsideThePoints) {
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<float> u(-1.5f, 1.5f);
+  const std::vector<Capsule> cs = randomCapsules(rng, 5);
+  PointsSoA input;
+  std::vector<std::uint32_t> tags;
+  for (std::uint32_t i = 0; i < 20005; ++i) {
+    input.push_back(u(rng), u(rng), u(rng));
+    tags.push_back(i * 3 + 1);  // e.g. the point's pixel
+  }
+  PointsSoA ref = input, fast = input, portable = input;
+  std::vector<std::uint32_t> tags_ref = tags, tags_fast = tags, tags_portable = tags;
+  const std::size_t removed = removePointsInCapsulesReference(ref, cs.data(), cs.size(), &tags_ref);
+  EXPECT_GT(removed, 100u);
+  EXPECT_EQ(removePointsInCapsules(fast, cs.data(), cs.size(), &tags_fast), removed);
+  EXPECT_EQ(detail::removePointsInCapsulesPortable(portable, cs.data(), cs.size(), &tags_portable),
+            removed);
+  ASSERT_EQ(tags_ref.size(), ref.size());
+  EXPECT_EQ(tags_fast, tags_ref);
+  EXPECT_EQ(tags_portable, tags_ref);
+  // Each kept point still carries its own tag.
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    const std::uint32_t original = (tags_ref[i] - 1) / 3;
+    ASSERT_EQ(ref.x[i], input.x[original]);
+    ASSERT_EQ(ref.z[i], input.z[original]);
+  }
+  // Tags of another size are left alone.
+  std::vector<std::uint32_t> short_tags(10, 7);
+  PointsSoA again = input;
+  removePointsInCapsules(again, cs.data(), cs.size(), &short_tags);
+  EXPECT_EQ(short_tags, std::vector<std::uint32_t>(10, 7));
+  EXPECT_EQ(again.size(), ref.size());
+}
+
 TEST(Capsules, SurfacePointsCountAsInsideAndZeroLengthIsASphere) {
   Capsule c;
   c.a = Eigen::Vector3f(0.0f, 0.0f, 0.0f);

@@ -216,8 +216,11 @@ bool pointInCapsule(const Capsule& c, float x, float y, float z) noexcept;
 /// `pointInCapsule`. Returns the number removed. Non-finite points are kept. AVX2 where the
 /// CPU has it (runtime dispatch), otherwise scalar; the result equals
 /// `removePointsInCapsulesReference` exactly. Not thread-safe on the same cloud.
-std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules,
-                                   std::size_t count) noexcept;
+/// `tags`, when given and of the points' size, is one value per point (e.g. its pixel)
+/// compacted alongside, so it still names the kept points afterwards; of another size it is
+/// left alone.
+std::size_t removePointsInCapsules(PointsSoA& points, const Capsule* capsules, std::size_t count,
+                                   std::vector<std::uint32_t>* tags = nullptr) noexcept;
 
 /// `removePointsInCapsules` for a vector of capsules.
 inline std::size_t removePointsInCapsules(PointsSoA& points,
@@ -227,13 +230,15 @@ inline std::size_t removePointsInCapsules(PointsSoA& points,
 
 /// Plain scalar reference of `removePointsInCapsules`; identical result.
 std::size_t removePointsInCapsulesReference(PointsSoA& points, const Capsule* capsules,
-                                            std::size_t count) noexcept;
+                                            std::size_t count,
+                                            std::vector<std::uint32_t>* tags = nullptr) noexcept;
 
 namespace detail {
 /// `removePointsInCapsules` without the AVX2 kernel (the path of a CPU without AVX2), exposed
 /// so that tests check it on any machine.
 std::size_t removePointsInCapsulesPortable(PointsSoA& points, const Capsule* capsules,
-                                           std::size_t count) noexcept;
+                                           std::size_t count,
+                                           std::vector<std::uint32_t>* tags = nullptr) noexcept;
 }  // namespace detail
 
 }  // namespace dangermap::kernels
