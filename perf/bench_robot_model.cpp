@@ -94,7 +94,8 @@ PointsSoA cloudAroundRobot(std::vector<Capsule>& capsules) {
   return p;
 }
 
-template <std::size_t (*Filter)(PointsSoA&, const Capsule*, std::size_t)>
+template <std::size_t (*Filter)(PointsSoA&, const Capsule*, std::size_t,
+                                std::vector<std::uint32_t>*)>
 void capsuleFilter(benchmark::State& state) {
   std::vector<Capsule> capsules;
   const PointsSoA input = cloudAroundRobot(capsules);
@@ -104,7 +105,7 @@ void capsuleFilter(benchmark::State& state) {
     state.PauseTiming();
     work = input;
     state.ResumeTiming();
-    removed = Filter(work, capsules.data(), capsules.size());
+    removed = Filter(work, capsules.data(), capsules.size(), nullptr);
     benchmark::DoNotOptimize(work.x.data());
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(input.size()));
