@@ -6,4 +6,13 @@ namespace dangermap::apps {
 /// `dangermap map`: build a danger map from files or the simulated rig.
 int runMap(int argc, char** argv);
 
+/// `dangermap sim <subcommand>`: dispatches on argv[2] (see sim_command.cpp).
+int runSim(int argc, char** argv);
+
+/// `dangermap sim robot-server`: a simulated UR5 on loopback (RTDE, URScript, dashboard).
+int runSimRobotServer(int argc, char** argv);
+
+/// `dangermap robot`: live state, jog, joint trajectories over RTDE + URScript.
+int runRobot(int argc, char** argv);
+
 }  // namespace dangermap::apps

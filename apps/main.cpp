@@ -14,7 +14,9 @@ void usage(std::ostream& os) {
   os << "usage: dangermap <command> [flags]\n\n"
         "commands:\n"
         "  map    integrate PCD/PLY files or the built-in simulated camera rig into a danger\n"
-        "         map; writes OctoMap files (.ot, .bt) and a JSON summary\n\n"
+        "         map; writes OctoMap files (.ot, .bt) and a JSON summary\n"
+        "  robot  drive a UR5 over RTDE + URScript: live state, jog a joint, run a trajectory\n"
+        "  sim    simulated workcell ('sim robot-server': a simulated UR5 on loopback)\n\n"
         "Run 'dangermap <command> --help' for the flags of a command.\n";
 }
 
@@ -28,6 +30,8 @@ int main(int argc, char** argv) {
   const std::string command = argv[1];
   try {
     if (command == "map") return dangermap::apps::runMap(argc, argv);
+    if (command == "robot") return dangermap::apps::runRobot(argc, argv);
+    if (command == "sim") return dangermap::apps::runSim(argc, argv);
     std::cerr << "dangermap: unknown command '" << command << "'\n\n";
     usage(std::cerr);
     return 2;

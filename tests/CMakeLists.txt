@@ -43,3 +43,11 @@ if(TARGET dangermap)
   target_compile_definitions(test_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")
   add_dependencies(test_apps dangermap)
 endif()
+
+# `dangermap robot` and `dangermap sim robot-server` against a simulated UR5 on loopback.
+if(TARGET dangermap)
+  dangermap_add_test(test_robot_apps SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_robot_command.cpp
+    LIBS dangermap::hw)
+  target_compile_definitions(test_robot_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")
+  add_dependencies(test_robot_apps dangermap)
+endif()
