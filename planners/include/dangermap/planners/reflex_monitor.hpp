@@ -1,0 +1,100 @@
+#pragma once
+/// @file
+/// The reflex's risk test (paper III-G, Eq. 2 and 3), run every control cycle: the distance
+/// from the robot's whole body (its collision capsules) to each tracked obstacle, and the
+/// risk D_risk = |v|² / (γ·D_eucl); reflexive when D_risk ≥ T. ISO/TS 15066 speed and
+/// separation monitoring is a second, configurable risk model.
+
+#include <Eigen/Core>
+#include <vector>
+
+#include "dangermap/kernels/capsules.hpp"
+#include "dangermap/planners/obstacle_tracker.hpp"
+
+namespace dangermap::planners {
+
+/// Which rule decides "reflexive".
+enum class RiskModel {
+  kPaper,   ///< Eq. 2–3: |v|² / (γ·D) ≥ T, plus the minimum-distance guard
+  kIsoSsm,  ///< ISO/TS 15066 SSM: D ≤ S_p (protective separation distance), plus the guard
+};
+
+/// Settings of the reflex monitor. Defaults: the paper's Table I and REFERENCE.md's SSM figures.
+struct ReflexConfig {
+  RiskModel model = RiskModel::kPaper;
+  double gamma = 1.5;      ///< Eq. 2's γ (m/s² scale; γ = 2a makes it a braking-distance rule)
+  double threshold = 1.0;  ///< Eq. 3's T
+  /// Eq. 2 is 0 for an obstacle at rest however close it is; an obstacle (of at least
+  /// `guard_min_voxels` voxels) nearer to the body than this is reflexive whatever its speed.
+  /// 5 cm is one voxel: the planner keeps a voxel of clearance, so only something that came
+  /// to the body on its own trips it.
+  double guard_distance_m = 0.05;
+  /// Obstacles tracked for less than this are judged on the guard only (their velocity is
+  /// not yet measured).
+  int min_observations_for_velocity = 2;
+  // ISO/TS 15066 SSM terms (RiskModel::kIsoSsm), S_p = S_h + S_r + S_s + C + Z_d + Z_r with
+  // S_h = v_h·(T_r + T_s) and S_r = v_r·T_r; v_h is the obstacle's tracked speed, floored at
+  // `iso_min_human_speed_m_s`.
+  double iso_min_human_speed_m_s = 0.0;  ///< floor on v_h (the standard assumes 1.6 m/s)
+  double iso_reaction_time_s = 0.1;      ///< T_r: detection to the robot starting to stop
+  double iso_stopping_time_s = 0.4;      ///< T_s
+  double iso_stopping_distance_m = 0.2;  ///< S_s at the robot's speed
+  double iso_intrusion_m = 0.0;          ///< C (ISO 13855); 0: the cameras see the hand itself
+  double iso_uncertainty_m = 0.06;       ///< Z_d + Z_r
+  /// Throws dangermap::Error naming the bad value.
+  void validate() const;
+};
+
+/// The risk of one obstacle.
+struct ObstacleRisk {
+  int obstacle_id = 0;
+  double distance_m = 0.0;  ///< D_eucl: body surface to the nearest voxel box (≥ 0)
+  double speed_m_s = 0.0;   ///< |v| of the obstacle
+  double risk = 0.0;        ///< Eq. 2 (kPaper) or S_p / D (kIsoSsm); ≥ threshold is reflexive
+  bool reflexive = false;
+  bool by_guard = false;  ///< tripped by the distance guard
+  Eigen::Vector3d nearest_obstacle_point = Eigen::Vector3d::Zero();  ///< on the voxel box
+  Eigen::Vector3d nearest_robot_point = Eigen::Vector3d::Zero();     ///< on the body surface
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();                ///< of the obstacle
+  /// Unit vector from the obstacle's nearest point to the nearest point of the link's axis
+  /// (well defined also when the two overlap); from the centroid if the axis is inside.
+  Eigen::Vector3d away = Eigen::Vector3d::Zero();
+};
+
+/// The result of one cycle.
+struct ReflexAssessment {
+  bool reflexive = false;
+  double min_distance_m = 0.0;  ///< to the nearest obstacle (+inf with none)
+  double max_risk = 0.0;
+  int worst = -1;  ///< index into `obstacles` of the riskiest reflexive (else nearest) one
+  /// The worst obstacle's `away` vector: the escape move's
+  /// direction (paper: "opposite from where the obstacle is approaching"); zero with none.
+  Eigen::Vector3d escape_direction = Eigen::Vector3d::Zero();
+  std::vector<ObstacleRisk> obstacles;  ///< one per tracked obstacle, in tracker order
+};
+
+/// Stateless apart from its config; thread-safe for concurrent `assess` calls.
+class ReflexMonitor {
+ public:
+  /// Throws dangermap::Error for an invalid config.
+  explicit ReflexMonitor(const ReflexConfig& config = {});
+
+  /// Assesses the robot body (posed capsules, base frame) against the tracked obstacles
+  /// (voxel edge `resolution_m`). `robot_speed_m_s` is the body's fastest point speed (for
+  /// the SSM model's S_r; ignored by kPaper).
+  ReflexAssessment assess(const std::vector<kernels::CapsuleD>& body,
+                          const std::vector<TrackedObstacle>& obstacles, double resolution_m,
+                          double robot_speed_m_s = 0.0) const;
+
+  /// Eq. 2: |v|² / (γ·D); +inf at D = 0 with v ≠ 0, 0 for v = 0.
+  static double paperRisk(double speed_m_s, double distance_m, double gamma);
+  /// ISO/TS 15066 protective separation distance S_p for the given speeds (metres).
+  double protectiveSeparation(double human_speed_m_s, double robot_speed_m_s) const;
+
+  const ReflexConfig& config() const noexcept { return config_; }
+
+ private:
+  ReflexConfig config_;
+};
+
+}  // namespace dangermap::planners

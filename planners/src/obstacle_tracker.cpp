@@ -1,0 +1,161 @@
+#include "dangermap/planners/obstacle_tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dangermap/engine/snapshot.hpp"
+#include "dangermap/error.hpp"
+
+namespace dangermap::planners {
+
+using kernels::VoxelKey;
+
+void ObstacleTrackerConfig::validate() const {
+  if (min_voxels == 0) throw makeError("ObstacleTrackerConfig: min_voxels must be >= 1");
+  if (!(gate_m > 0.0) || !std::isfinite(gate_m)) {
+    throw makeError("ObstacleTrackerConfig: gate_m must be finite and > 0, got ", gate_m);
+  }
+  if (!(velocity_gain > 0.0 && velocity_gain <= 1.0)) {
+    throw makeError("ObstacleTrackerConfig: velocity_gain must be in (0, 1], got ", velocity_gain);
+  }
+  if (!(max_track_age_s >= 0.0) || !std::isfinite(max_track_age_s)) {
+    throw makeError("ObstacleTrackerConfig: max_track_age_s must be finite and >= 0, got ",
+                    max_track_age_s);
+  }
+  if (std::isnan(ignore_at_or_below_z_m)) {
+    throw makeError("ObstacleTrackerConfig: ignore_at_or_below_z_m is NaN");
+  }
+}
+
+ObstacleTracker::ObstacleTracker(const ObstacleTrackerConfig& config)
+    : config_((config.validate(), config)) {}
+
+std::vector<std::vector<VoxelKey>> ObstacleTracker::clusters(std::vector<VoxelKey> keys,
+                                                             std::size_t min_voxels) {
+  std::sort(keys.begin(), keys.end());
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  std::vector<char> seen(keys.size(), 0);
+  std::vector<std::vector<VoxelKey>> out;
+  std::vector<std::size_t> stack;
+  auto find = [&](const VoxelKey& k) -> std::ptrdiff_t {
+    const auto it = std::lower_bound(keys.begin(), keys.end(), k);
+    return it != keys.end() && *it == k ? it - keys.begin() : -1;
+  };
+  for (std::size_t s = 0; s < keys.size(); ++s) {
+    if (seen[s]) continue;
+    std::vector<VoxelKey> cluster;
+    seen[s] = 1;
+    stack.assign(1, s);
+    while (!stack.empty()) {
+      const VoxelKey k = keys[stack.back()];
+      stack.pop_back();
+      cluster.push_back(k);
+      for (int dz = -1; dz <= 1; ++dz) {
+        for (int dy = -1; dy <= 1; ++dy) {
+          for (int dx = -1; dx <= 1; ++dx) {
+            if (!dx && !dy && !dz) continue;
+            const std::ptrdiff_t j = find({k.x + dx, k.y + dy, k.z + dz});
+            if (j < 0 || seen[static_cast<std::size_t>(j)]) continue;
+            seen[static_cast<std::size_t>(j)] = 1;
+            stack.push_back(static_cast<std::size_t>(j));
+          }
+        }
+      }
+    }
+    if (cluster.size() < min_voxels) continue;
+    std::sort(cluster.begin(), cluster.end());
+    out.push_back(std::move(cluster));
+  }
+  return out;  // seeds visit keys in sorted order: clusters come by smallest key
+}
+
+bool ObstacleTracker::update(const engine::MapReader& map) {
+  return update(map.occupiedNowKeys(), map.resolution(), map.latestStamp());
+}
+
+bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double resolution_m,
+                             double stamp_s) {
+  if (!std::isfinite(stamp_s) || !(stamp_s > last_stamp_s_)) return false;
+  std::vector<VoxelKey> keys;
+  keys.reserve(occupied_now.size());
+  for (const VoxelKey& k : occupied_now) {
+    if ((k.z + 0.5) * resolution_m > config_.ignore_at_or_below_z_m) keys.push_back(k);
+  }
+  auto found = clusters(std::move(keys), config_.min_voxels);
+
+  // Measurements: centroid and bounds of each cluster.
+  struct Measurement {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    Eigen::AlignedBox3d bounds;
+  };
+  std::vector<Measurement> meas(found.size());
+  for (std::size_t m = 0; m < found.size(); ++m) {
+    for (const VoxelKey& k : found[m]) {
+      const Eigen::Vector3d lo(k.x * resolution_m, k.y * resolution_m, k.z * resolution_m);
+      meas[m].centroid += lo + Eigen::Vector3d::Constant(0.5 * resolution_m);
+      meas[m].bounds.extend(lo);
+      meas[m].bounds.extend(lo + Eigen::Vector3d::Constant(resolution_m));
+    }
+    meas[m].centroid /= static_cast<double>(found[m].size());
+  }
+
+  // Greedy association, closest pairs first, against each track's predicted centroid.
+  struct Pair {
+    double d;
+    std::size_t track, m;
+  };
+  std::vector<Pair> pairs;
+  for (std::size_t t = 0; t < tracks_.size(); ++t) {
+    const Eigen::Vector3d predicted =
+        tracks_[t].centroid + tracks_[t].velocity * (stamp_s - tracks_[t].last_seen_s);
+    for (std::size_t m = 0; m < meas.size(); ++m) {
+      const double d = (meas[m].centroid - predicted).norm();
+      if (d <= config_.gate_m) pairs.push_back({d, t, m});
+    }
+  }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) {
+    return a.d < b.d || (a.d == b.d && (a.track < b.track || (a.track == b.track && a.m < b.m)));
+  });
+  std::vector<char> track_used(tracks_.size(), 0), meas_used(meas.size(), 0);
+  for (const Pair& p : pairs) {
+    if (track_used[p.track] || meas_used[p.m]) continue;
+    track_used[p.track] = meas_used[p.m] = 1;
+    TrackedObstacle& tr = tracks_[p.track];
+    const double since = stamp_s - tr.last_seen_s;
+    const Eigen::Vector3d measured = (meas[p.m].centroid - tr.centroid) / since;
+    tr.velocity =
+        tr.observations == 1
+            ? measured
+            : Eigen::Vector3d(tr.velocity + config_.velocity_gain * (measured - tr.velocity));
+    tr.centroid = meas[p.m].centroid;
+    tr.bounds = meas[p.m].bounds;
+    tr.voxels = std::move(found[p.m]);
+    tr.last_seen_s = stamp_s;
+    ++tr.observations;
+  }
+  // Unmatched tracks age out; unmatched clusters start tracks (velocity unknown: 0).
+  std::vector<TrackedObstacle> next;
+  for (std::size_t t = 0; t < tracks_.size(); ++t) {
+    if (track_used[t] || stamp_s - tracks_[t].last_seen_s <= config_.max_track_age_s) {
+      next.push_back(std::move(tracks_[t]));
+    }
+  }
+  for (std::size_t m = 0; m < meas.size(); ++m) {
+    if (meas_used[m]) continue;
+    TrackedObstacle tr;
+    tr.id = next_id_++;
+    tr.voxels = std::move(found[m]);
+    tr.centroid = meas[m].centroid;
+    tr.bounds = meas[m].bounds;
+    tr.first_seen_s = tr.last_seen_s = stamp_s;
+    tr.observations = 1;
+    next.push_back(std::move(tr));
+  }
+  std::sort(next.begin(), next.end(),
+            [](const TrackedObstacle& a, const TrackedObstacle& b) { return a.id < b.id; });
+  tracks_ = std::move(next);
+  last_stamp_s_ = stamp_s;
+  return true;
+}
+
+}  // namespace dangermap::planners

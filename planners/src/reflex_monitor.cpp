@@ -1,0 +1,146 @@
+#include "dangermap/planners/reflex_monitor.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "dangermap/error.hpp"
+
+namespace dangermap::planners {
+
+namespace {
+
+bool finiteNonNegative(double v) { return std::isfinite(v) && v >= 0.0; }
+
+// Closest points between the segment a–b and the box [lo, hi]: alternating projection
+// converges for two convex sets; 24 rounds are far below a millimetre at voxel scale, and
+// the distance itself comes from the exact kernel.
+void closestSegmentBoxPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                             const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                             Eigen::Vector3d& on_segment, Eigen::Vector3d& on_box) {
+  on_box = (0.5 * (a + b)).cwiseMax(lo).cwiseMin(hi);
+  for (int it = 0; it < 24; ++it) {
+    const double t = kernels::closestSegmentParameter<double>(on_box, a, b);
+    on_segment = a + t * (b - a);
+    on_box = on_segment.cwiseMax(lo).cwiseMin(hi);
+  }
+}
+
+}  // namespace
+
+void ReflexConfig::validate() const {
+  if (!(gamma > 0.0) || !std::isfinite(gamma)) {
+    throw makeError("ReflexConfig: gamma must be finite and > 0, got ", gamma);
+  }
+  if (!(threshold > 0.0) || !std::isfinite(threshold)) {
+    throw makeError("ReflexConfig: threshold must be finite and > 0, got ", threshold);
+  }
+  if (!finiteNonNegative(guard_distance_m)) {
+    throw makeError("ReflexConfig: guard_distance_m must be finite and >= 0, got ",
+                    guard_distance_m);
+  }
+  if (min_observations_for_velocity < 2) {
+    throw makeError("ReflexConfig: min_observations_for_velocity must be >= 2, got ",
+                    min_observations_for_velocity);
+  }
+  for (const auto& [name, v] :
+       {std::pair<const char*, double>{"iso_min_human_speed_m_s", iso_min_human_speed_m_s},
+        {"iso_reaction_time_s", iso_reaction_time_s},
+        {"iso_stopping_time_s", iso_stopping_time_s},
+        {"iso_stopping_distance_m", iso_stopping_distance_m},
+        {"iso_intrusion_m", iso_intrusion_m},
+        {"iso_uncertainty_m", iso_uncertainty_m}}) {
+    if (!finiteNonNegative(v)) throw makeError("ReflexConfig: ", name, " must be >= 0, got ", v);
+  }
+}
+
+ReflexMonitor::ReflexMonitor(const ReflexConfig& config) : config_((config.validate(), config)) {}
+
+double ReflexMonitor::paperRisk(double speed_m_s, double distance_m, double gamma) {
+  const double v2 = speed_m_s * speed_m_s;
+  if (v2 == 0.0) return 0.0;
+  if (distance_m <= 0.0) return std::numeric_limits<double>::infinity();
+  return v2 / (gamma * distance_m);  // Eq. 2
+}
+
+double ReflexMonitor::protectiveSeparation(double human_speed_m_s, double robot_speed_m_s) const {
+  const auto& c = config_;
+  const double v_h = std::max(human_speed_m_s, c.iso_min_human_speed_m_s);
+  const double s_h = v_h * (c.iso_reaction_time_s + c.iso_stopping_time_s);
+  const double s_r = robot_speed_m_s * c.iso_reaction_time_s;
+  return s_h + s_r + c.iso_stopping_distance_m + c.iso_intrusion_m + c.iso_uncertainty_m;
+}
+
+ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& body,
+                                       const std::vector<TrackedObstacle>& obstacles,
+                                       double resolution_m, double robot_speed_m_s) const {
+  ReflexAssessment out;
+  out.min_distance_m = std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d half = Eigen::Vector3d::Constant(0.5 * resolution_m);
+  double worst_score = -1.0;
+  for (const TrackedObstacle& ob : obstacles) {
+    ObstacleRisk r;
+    r.obstacle_id = ob.id;
+    r.centroid = ob.centroid;
+    r.speed_m_s =
+        ob.observations >= config_.min_observations_for_velocity ? ob.velocity.norm() : 0.0;
+    // D_eucl: the nearest voxel box to any capsule surface.
+    double best = std::numeric_limits<double>::infinity();
+    std::size_t best_capsule = 0;
+    Eigen::Vector3d best_centre = Eigen::Vector3d::Zero();
+    for (const kernels::VoxelKey& k : ob.voxels) {
+      const Eigen::Vector3d centre = Eigen::Vector3d(k.x, k.y, k.z) * resolution_m + half;
+      for (std::size_t c = 0; c < body.size(); ++c) {
+        const double d =
+            kernels::segmentBoxDistance<double>(body[c].a - centre, body[c].b - centre, half) -
+            body[c].radius;
+        if (d < best) {
+          best = d;
+          best_capsule = c;
+          best_centre = centre;
+        }
+      }
+    }
+    if (!std::isfinite(best)) continue;  // no body or an empty cluster
+    r.distance_m = std::max(0.0, best);
+    const kernels::CapsuleD& cap = body[best_capsule];
+    Eigen::Vector3d on_axis, on_box;
+    closestSegmentBoxPoints(cap.a, cap.b, best_centre - half, best_centre + half, on_axis, on_box);
+    r.nearest_obstacle_point = on_box;
+    Eigen::Vector3d away = on_axis - on_box;
+    r.nearest_robot_point =
+        away.norm() > 1e-12 ? Eigen::Vector3d(on_axis - cap.radius * away.normalized()) : on_axis;
+    if (away.norm() < 1e-9) away = on_axis - ob.centroid;
+    if (away.norm() > 1e-12) r.away = away.normalized();
+
+    if (config_.model == RiskModel::kPaper) {
+      r.risk = paperRisk(r.speed_m_s, r.distance_m, config_.gamma);
+      r.reflexive = r.risk >= config_.threshold;  // Eq. 3
+    } else {
+      const double sp = protectiveSeparation(r.speed_m_s, robot_speed_m_s);
+      r.risk = r.distance_m > 0.0 ? sp / r.distance_m : std::numeric_limits<double>::infinity();
+      r.reflexive = r.risk >= 1.0;  // D ≤ S_p
+    }
+    if (r.distance_m < config_.guard_distance_m) {
+      r.by_guard = !r.reflexive;
+      r.reflexive = true;
+    }
+    out.min_distance_m = std::min(out.min_distance_m, r.distance_m);
+    out.max_risk = std::max(out.max_risk, r.risk);
+    out.reflexive = out.reflexive || r.reflexive;
+    // The worst: reflexive before not, then the higher risk, then the nearer.
+    const double score = (r.reflexive ? 2.0 : 1.0) + std::atan(r.risk) / M_PI -
+                         std::atan(r.distance_m) / (4.0 * M_PI);
+    if (score > worst_score) {
+      worst_score = score;
+      out.worst = static_cast<int>(out.obstacles.size());
+    }
+    out.obstacles.push_back(r);
+  }
+  if (out.worst >= 0) {
+    const ObstacleRisk& w = out.obstacles[static_cast<std::size_t>(out.worst)];
+    out.escape_direction = w.away;
+  }
+  return out;
+}
+
+}  // namespace dangermap::planners

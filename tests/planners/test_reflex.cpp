@@ -1,0 +1,187 @@
+// Obstacle tracking and the reflex's risk test (Eq. 2–3, the distance guard, ISO/TS 15066).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dangermap/error.hpp"
+#include "dangermap/planners/obstacle_tracker.hpp"
+#include "dangermap/planners/reflex_monitor.hpp"
+
+namespace dangermap::planners {
+namespace {
+
+using kernels::CapsuleD;
+using kernels::VoxelKey;
+
+constexpr double kRes = 0.05;
+
+// A cube of n³ voxels with its lowest corner voxel at `k0`.
+std::vector<VoxelKey> blob(VoxelKey k0, int n) {
+  std::vector<VoxelKey> out;
+  for (int z = 0; z < n; ++z) {
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) out.push_back({k0.x + x, k0.y + y, k0.z + z});
+    }
+  }
+  return out;
+}
+
+TEST(ObstacleTracker, ClustersAre26Connected) {
+  std::vector<VoxelKey> keys = blob({0, 0, 0}, 2);
+  keys.push_back({2, 2, 2});   // touches the cube's corner voxel (1,1,1) diagonally
+  keys.push_back({10, 0, 0});  // alone
+  keys.push_back({10, 0, 0});  // duplicate
+  const auto b = blob({20, 5, 5}, 3);
+  keys.insert(keys.end(), b.begin(), b.end());
+  const auto cs = ObstacleTracker::clusters(keys, 1);
+  ASSERT_EQ(cs.size(), 3u);
+  EXPECT_EQ(cs[0].size(), 9u);
+  EXPECT_EQ(cs[1].size(), 1u);
+  EXPECT_EQ(cs[2].size(), 27u);
+  EXPECT_EQ(ObstacleTracker::clusters(keys, 2).size(), 2u);  // the lone voxel is noise
+  EXPECT_TRUE(ObstacleTracker::clusters({}, 1).empty());
+}
+
+TEST(ObstacleTracker, AssociatesAndEstimatesVelocity) {
+  ObstacleTracker tr;
+  // A 3³ "hand" moving +x by one voxel per 0.1 s (0.5 m/s) beside a static 2³ box.
+  const std::vector<VoxelKey> box = blob({-10, 8, 2}, 2);
+  for (int step = 0; step < 10; ++step) {
+    std::vector<VoxelKey> now = blob({step, 0, 4}, 3);
+    now.insert(now.end(), box.begin(), box.end());
+    ASSERT_TRUE(tr.update(now, kRes, 1.0 + 0.1 * step));
+  }
+  ASSERT_EQ(tr.obstacles().size(), 2u);
+  const TrackedObstacle* hand = nullptr;
+  const TrackedObstacle* still = nullptr;
+  for (const auto& o : tr.obstacles()) (o.voxels.size() == 27 ? hand : still) = &o;
+  ASSERT_TRUE(hand && still);
+  EXPECT_EQ(hand->observations, 10);
+  EXPECT_NEAR(hand->velocity.x(), 0.5, 1e-9);
+  EXPECT_NEAR(hand->velocity.y(), 0.0, 1e-9);
+  EXPECT_NEAR(still->velocity.norm(), 0.0, 1e-12);
+  EXPECT_NEAR(hand->centroid.x(), (9 + 1.5) * kRes, 1e-12);
+  EXPECT_NEAR(hand->bounds.max().x(), 12 * kRes, 1e-12);
+  const int hand_id = hand->id;
+  // Out-of-order and repeated stamps are ignored.
+  EXPECT_FALSE(tr.update({}, kRes, 1.9));
+  // The hand leaves: its track survives max_track_age_s, then goes; ids are not reused.
+  ASSERT_TRUE(tr.update(box, kRes, 2.2));
+  EXPECT_EQ(tr.obstacles().size(), 2u);
+  ASSERT_TRUE(tr.update(box, kRes, 2.5));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  ASSERT_TRUE(tr.update(blob({0, 0, 4}, 3), kRes, 2.6));
+  for (const auto& o : tr.obstacles()) EXPECT_NE(o.id, hand_id);
+}
+
+TEST(ObstacleTracker, IgnoresTheSupportSurfaceAndBadConfig) {
+  ObstacleTrackerConfig c;
+  c.ignore_at_or_below_z_m = 0.05;  // voxels with z index 0 (centre 0.025) go
+  ObstacleTracker tr(c);
+  std::vector<VoxelKey> table;
+  for (int x = 0; x < 20; ++x) table.push_back({x, 0, 0});
+  const auto hand = blob({3, 0, 3}, 2);
+  table.insert(table.end(), hand.begin(), hand.end());
+  ASSERT_TRUE(tr.update(table, kRes, 0.0));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  EXPECT_EQ(tr.obstacles()[0].voxels.size(), 8u);
+  c = {};
+  c.velocity_gain = 0.0;
+  EXPECT_THROW(ObstacleTracker{c}, Error);
+  c = {};
+  c.gate_m = -1.0;
+  EXPECT_THROW(ObstacleTracker{c}, Error);
+}
+
+TrackedObstacle obstacleAt(const Eigen::Vector3d& p, const Eigen::Vector3d& v, int observations) {
+  TrackedObstacle o;
+  const VoxelKey k{int(std::floor(p.x() / kRes)), int(std::floor(p.y() / kRes)),
+                   int(std::floor(p.z() / kRes))};
+  o.voxels = {k};
+  o.centroid = (Eigen::Vector3d(k.x, k.y, k.z) + Eigen::Vector3d::Constant(0.5)) * kRes;
+  o.velocity = v;
+  o.observations = observations;
+  return o;
+}
+
+TEST(ReflexMonitor, PaperRiskFollowsEquationTwo) {
+  EXPECT_DOUBLE_EQ(ReflexMonitor::paperRisk(1.0, 0.5, 1.5), 1.0 / 0.75);
+  EXPECT_DOUBLE_EQ(ReflexMonitor::paperRisk(0.0, 0.01, 1.5), 0.0);
+  EXPECT_TRUE(std::isinf(ReflexMonitor::paperRisk(0.3, 0.0, 1.5)));
+  // A link along z at x = 0 (radius 5 cm); one voxel [0.30, 0.35] × [0, 0.05] × [0.40, 0.45]
+  // (nearest face 0.25 m from the capsule surface).
+  const std::vector<CapsuleD> body{{{0.0, 0.025, 0.0}, {0.0, 0.025, 1.0}, 0.05}};
+  ReflexMonitor m;
+  for (const double speed : {0.3, 0.6, 0.7}) {
+    const auto o = obstacleAt({0.31, 0.01, 0.41}, Eigen::Vector3d(-speed, 0, 0), 5);
+    const ReflexAssessment a = m.assess(body, {o}, kRes);
+    ASSERT_EQ(a.obstacles.size(), 1u);
+    EXPECT_NEAR(a.obstacles[0].distance_m, 0.25, 1e-9);
+    EXPECT_NEAR(a.obstacles[0].risk, speed * speed / (1.5 * 0.25), 1e-9);
+    // T = 1 ⇔ |v| ≥ √(1.5·0.25) = 0.612 m/s.
+    EXPECT_EQ(a.reflexive, speed > 0.613) << speed;
+    EXPECT_FALSE(a.obstacles[0].by_guard);
+    EXPECT_TRUE(a.escape_direction.isApprox(Eigen::Vector3d(-1, 0, 0), 1e-6));
+    EXPECT_NEAR(a.obstacles[0].nearest_obstacle_point.x(), 0.30, 1e-6);
+    EXPECT_NEAR(a.obstacles[0].nearest_robot_point.x(), 0.05, 1e-6);
+  }
+  // A fresh track has no velocity yet: only the guard counts.
+  EXPECT_FALSE(m.assess(body, {obstacleAt({0.31, 0.01, 0.41}, {-5, 0, 0}, 1)}, kRes).reflexive);
+}
+
+TEST(ReflexMonitor, DistanceGuardCatchesObstaclesAtRest) {
+  // The link's surface at x = 0.02 m; voxel faces lie on multiples of 5 cm.
+  const std::vector<CapsuleD> body{{{-0.03, 0.025, 0.0}, {-0.03, 0.025, 1.0}, 0.05}};
+  ReflexMonitor m;
+  // At rest 3 cm from the surface: Eq. 2 says 0, the guard says reflexive.
+  const auto near =
+      m.assess(body, {obstacleAt({0.081, 0.01, 0.41}, Eigen::Vector3d::Zero(), 9)}, kRes);
+  EXPECT_NEAR(near.min_distance_m, 0.03, 1e-9);
+  EXPECT_TRUE(near.reflexive);
+  EXPECT_TRUE(near.obstacles[0].by_guard);
+  EXPECT_EQ(near.obstacles[0].risk, 0.0);
+  // At rest 8 cm away: nothing.
+  EXPECT_FALSE(m.assess(body, {obstacleAt({0.131, 0.01, 0.41}, Eigen::Vector3d::Zero(), 9)}, kRes)
+                   .reflexive);
+  // No obstacles: not reflexive, infinite distance, no escape.
+  const auto none = m.assess(body, {}, kRes);
+  EXPECT_FALSE(none.reflexive);
+  EXPECT_TRUE(std::isinf(none.min_distance_m));
+  EXPECT_EQ(none.escape_direction, Eigen::Vector3d::Zero());
+  // The worst of several is the reflexive one (here overlapping the link), and the escape
+  // points away from it.
+  const auto two = m.assess(body,
+                            {obstacleAt({0.5, 0.01, 0.41}, Eigen::Vector3d::Zero(), 9),
+                             obstacleAt({-0.09, 0.01, 0.71}, Eigen::Vector3d::Zero(), 9)},
+                            kRes);
+  EXPECT_TRUE(two.reflexive);
+  EXPECT_EQ(two.worst, 1);
+  EXPECT_GT(two.escape_direction.x(), 0.99);
+}
+
+TEST(ReflexMonitor, IsoSeparationDistanceMatchesTheReferenceFigures) {
+  ReflexConfig c;
+  c.model = RiskModel::kIsoSsm;
+  c.iso_intrusion_m = 0.2;
+  ReflexMonitor m(c);
+  // v_h 1.6 m/s, v_r 1 m/s, T_r 0.1 s, T_s 0.4 s, S_s 0.2 m, C 0.2 m, Z 0.06 m → 1.36 m.
+  EXPECT_NEAR(m.protectiveSeparation(1.6, 1.0), 1.36, 1e-12);
+  // 10 ms more reaction time adds v_h·0.01 + v_r·0.01 = 2.6 cm.
+  c.iso_reaction_time_s = 0.11;
+  EXPECT_NEAR(ReflexMonitor(c).protectiveSeparation(1.6, 1.0) - 1.36, 0.026, 1e-12);
+  const std::vector<CapsuleD> body{{{0.0, 0.025, 0.0}, {0.0, 0.025, 1.0}, 0.05}};
+  // A hand at 1.6 m/s 0.25 m away is inside S_p; at rest and 0.8 m away it is not
+  // (S_p at rest = 0.2 + 0.2 + 0.06 + v_r·T_r).
+  EXPECT_TRUE(
+      m.assess(body, {obstacleAt({0.31, 0.01, 0.41}, {-1.6, 0, 0}, 5)}, kRes, 1.0).reflexive);
+  EXPECT_FALSE(m.assess(body, {obstacleAt({0.86, 0.01, 0.41}, {0, 0, 0}, 5)}, kRes, 1.0).reflexive);
+  ReflexConfig bad;
+  bad.gamma = 0.0;
+  EXPECT_THROW(ReflexMonitor{bad}, Error);
+  bad = {};
+  bad.iso_stopping_time_s = -1.0;
+  EXPECT_THROW(ReflexMonitor{bad}, Error);
+}
+
+}  // namespace
+}  // namespace dangermap::planners
