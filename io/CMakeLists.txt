@@ -9,7 +9,7 @@ if(DANGERMAP_IO_SOURCES)
   find_package(BZip2 REQUIRED)
   dangermap_add_library(io
     SOURCES ${DANGERMAP_IO_SOURCES}
-    PUBLIC_DEPS dangermap::engine dangermap::kernels
+    PUBLIC_DEPS dangermap::engine dangermap::kernels dangermap::hw
     PRIVATE_DEPS yaml-cpp octomap octomath nlohmann_json::nlohmann_json PNG::PNG BZip2::BZip2
                  ${PCL_LIBRARIES})
   target_include_directories(dangermap_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${OCTOMAP_INCLUDE_DIRS})
