@@ -317,8 +317,17 @@ CollisionChecker::CollisionChecker(const RobotModel& model, const engine::MapRea
     for (const auto& k : map.occupiedNowKeys()) mark(k);
   }
   if (config.obstacle_min_cost <= 1.0f) {
+    std::vector<kernels::CapsuleD> keep;
+    for (const auto& q : config.keep_free_configurations) {
+      for (const auto& c : model.collisionCapsules(q, config.padding_m)) keep.push_back(c);
+    }
     map.forEachCosted([&](const kernels::VoxelKey& k, float c) {
-      if (c >= config.obstacle_min_cost) mark(k);
+      if (!(c >= config.obstacle_min_cost)) return;
+      const Eigen::Vector3d centre = kernels::keyToPoint(k, res);
+      for (const auto& cap : keep) {
+        if (kernels::capsulePointDistance(cap, centre) <= res * 1.8) return;
+      }
+      mark(k);
     });
   }
   m.gap = detail::gapField(m.region, m.obstacle, kGapRadiusCells);

@@ -24,6 +24,10 @@ struct CollisionCheckerConfig {
   bool occupied_now_obstacles = true;
   /// Voxels with cost >= this are obstacles as well (danger-avoiding checks); > 1 disables.
   float obstacle_min_cost = 2.0f;
+  /// Voxels that are obstacles only through obstacle_min_cost stay free where the capsules
+  /// (plus one voxel) of these configurations lie: a danger-avoiding check for a motion that
+  /// starts or ends inside danger.
+  std::vector<Eigen::VectorXd> keep_free_configurations;
   /// The fast path reports a collision when a capsule comes within this of an obstacle voxel,
   /// the table or another link, so that it stays conservative against FCL's GJK tolerance.
   double fast_margin_m = 1e-3;

@@ -1,0 +1,286 @@
+#include "dangermap/planners/predictive_planner.hpp"
+
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+
+#include <chrono>
+#include <deque>
+#include <mutex>
+#include <sstream>
+
+#include "dangermap/error.hpp"
+#include "ompl_rrt.hpp"
+#include "path_smoothing.hpp"
+
+namespace dangermap::planners {
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Rotation angle between two orientations.
+double rotationAngle(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle();
+}
+}  // namespace
+
+void seedOmpl(std::uint32_t seed) {
+  static std::once_flag once;
+  std::call_once(once, [seed] {
+    ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+    ompl::RNG::setSeed(seed == 0 ? 1u : seed);
+  });
+}
+
+const char* toString(PlanStatus status) noexcept {
+  switch (status) {
+    case PlanStatus::kSuccess:
+      return "success";
+    case PlanStatus::kStartInCollision:
+      return "start_in_collision";
+    case PlanStatus::kStartOutOfLimits:
+      return "start_out_of_limits";
+    case PlanStatus::kGoalUnreachable:
+      return "goal_unreachable";
+    case PlanStatus::kGoalOutOfLimits:
+      return "goal_out_of_limits";
+    case PlanStatus::kGoalInCollision:
+      return "goal_in_collision";
+    case PlanStatus::kNoSolution:
+      return "no_solution";
+  }
+  return "?";
+}
+
+void PlannerConfig::validate() const {
+  std::ostringstream s;
+  if (!(planning_time_s > 0.0 && planning_time_s <= 600.0)) {
+    s << "PlannerConfig: planning_time_s must be in (0, 600], got " << planning_time_s;
+  } else if (planning_attempts < 1) {
+    s << "PlannerConfig: planning_attempts must be >= 1, got " << planning_attempts;
+  } else if (max_solutions < 1) {
+    s << "PlannerConfig: max_solutions must be >= 1, got " << max_solutions;
+  } else if (!(range_rad > 0.0)) {
+    s << "PlannerConfig: range_rad must be > 0, got " << range_rad;
+  } else if (!(avoid_run_time_s > 0.0)) {
+    s << "PlannerConfig: avoid_run_time_s must be > 0, got " << avoid_run_time_s;
+  } else if (shortcut_attempts < 0) {
+    s << "PlannerConfig: shortcut_attempts must be >= 0, got " << shortcut_attempts;
+  } else if (!(position_tolerance_m > 0.0) || !(orientation_tolerance_rad > 0.0)) {
+    s << "PlannerConfig: tolerances must be > 0, got " << position_tolerance_m << " m, "
+      << orientation_tolerance_rad << " rad";
+  } else {
+    for (float level : avoid_cost_levels) {
+      if (!(level > 0.0f && level <= 1.0f)) {
+        s << "PlannerConfig: avoid_cost_levels must be in (0, 1], got " << level;
+        throw Error(s.str());
+      }
+    }
+    collision.validate();
+    cost.validate();
+    return;
+  }
+  throw Error(s.str());
+}
+
+double jointPathLength(const JointPath& path) noexcept {
+  double l = 0.0;
+  for (std::size_t i = 1; i < path.size(); ++i) l += (path[i] - path[i - 1]).norm();
+  return l;
+}
+
+struct PredictivePlanner::Impl {
+  const RobotModel* model;
+  PlannerConfig config;
+  CollisionChecker checker;
+  std::vector<CollisionChecker> avoid_checkers;
+  TrajectoryCost cost;
+  std::mt19937 rng;
+  engine::Snapshot map_copy;  // for the per-query danger-avoiding checkers
+
+  Impl(const RobotModel& m, const engine::MapReader& map, const PlannerConfig& c)
+      : model(&m),
+        config(c),
+        checker(m, map, c.collision),
+        cost(m, map, c.cost),
+        rng(c.seed),
+        map_copy(map, 0) {
+    if (c.danger_objective) {
+      for (float level : c.avoid_cost_levels) {
+        CollisionCheckerConfig cc = c.collision;
+        cc.obstacle_min_cost = level;
+        avoid_checkers.emplace_back(m, map, cc);
+      }
+    }
+  }
+
+  double objective(const Eigen::VectorXd& a, const Eigen::VectorXd& b) const {
+    return config.danger_objective ? cost.motionCost(a, b).total() : (b - a).norm();
+  }
+};
+
+PredictivePlanner::PredictivePlanner(const RobotModel& model, const engine::MapReader& map,
+                                     const PlannerConfig& config) {
+  config.validate();
+  seedOmpl(config.seed);
+  impl_ = std::make_unique<Impl>(model, map, config);
+}
+PredictivePlanner::~PredictivePlanner() = default;
+PredictivePlanner::PredictivePlanner(PredictivePlanner&&) noexcept = default;
+PredictivePlanner& PredictivePlanner::operator=(PredictivePlanner&&) noexcept = default;
+
+const CollisionChecker& PredictivePlanner::checker() const noexcept { return impl_->checker; }
+const TrajectoryCost& PredictivePlanner::cost() const noexcept { return impl_->cost; }
+const PlannerConfig& PredictivePlanner::config() const noexcept { return impl_->config; }
+
+PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningGoal& goal) {
+  Impl& m = *impl_;
+  const RobotModel& model = *m.model;
+  const PlannerConfig& cfg = m.config;
+  const int n = model.numJoints();
+  if (start.size() != n || (goal.joints && goal.joints->size() != n)) {
+    std::ostringstream s;
+    s << "PredictivePlanner::plan: joint vectors must have " << n << " entries, got start "
+      << start.size() << (goal.joints ? ", goal " + std::to_string(goal.joints->size()) : "");
+    throw Error(s.str());
+  }
+  PlanResult result;
+  const auto t0 = Clock::now();
+  if (!start.allFinite() || !model.withinLimits(start, 1e-9)) {
+    result.status = PlanStatus::kStartOutOfLimits;
+    return result;
+  }
+  if (!m.checker.isFree(start)) {
+    result.status = PlanStatus::kStartInCollision;
+    return result;
+  }
+  // Goal configurations.
+  std::vector<Eigen::VectorXd> goals;
+  if (goal.joints) {
+    if (!goal.joints->allFinite() || !model.withinLimits(*goal.joints, 1e-9)) {
+      result.status = PlanStatus::kGoalOutOfLimits;
+      return result;
+    }
+    goals.push_back(*goal.joints);
+  } else {
+    if (!model.hasAnalyticIk()) throw Error("PredictivePlanner::plan: pose goal needs a UR arm");
+    for (const auto& sol : model.inverseKinematics(goal.pose, start)) {
+      const auto q = model.nearestSolution({sol}, start).value_or(sol);
+      const Eigen::Isometry3d T = model.toolPose(q);
+      if ((T.translation() - goal.pose.translation()).norm() > cfg.position_tolerance_m ||
+          rotationAngle(T.linear(), goal.pose.linear()) > cfg.orientation_tolerance_rad) {
+        continue;
+      }
+      bool dup = false;
+      for (const auto& g : goals) dup = dup || (g - q).norm() < 1e-6;
+      if (!dup) goals.push_back(q);
+    }
+    if (goals.empty()) {
+      result.status = PlanStatus::kGoalUnreachable;
+      return result;
+    }
+  }
+  std::vector<Eigen::VectorXd> free_goals;
+  for (const auto& g : goals) {
+    if (m.checker.isFree(g)) free_goals.push_back(g);
+  }
+  if (free_goals.empty()) {
+    result.status = PlanStatus::kGoalInCollision;
+    return result;
+  }
+
+  // Collect up to K solutions within the budget.
+  std::vector<JointPath> solutions;
+  int failures = 0;
+  std::size_t avoid_next = 0;
+  std::deque<CollisionChecker> query_avoid;
+  std::vector<const CollisionChecker*> query_level(m.avoid_checkers.size(), nullptr);
+  for (int run = 0;
+       static_cast<int>(solutions.size()) < cfg.max_solutions && failures < cfg.planning_attempts;
+       ++run) {
+    const double left = cfg.planning_time_s - since(t0);
+    if (left <= 0.0) break;
+    const CollisionChecker* checker = &m.checker;
+    double limit = left;
+    std::vector<Eigen::VectorXd> run_goals = free_goals;
+    if (!solutions.empty() && !m.avoid_checkers.empty() && run % 3 != 0) {
+      const std::size_t level = avoid_next++ % m.avoid_checkers.size();
+      const CollisionChecker* avoid = &m.avoid_checkers[level];
+      bool inside = !avoid->isFree(start);
+      for (const auto& g : free_goals) inside = inside || !avoid->isFree(g);
+      if (inside && query_level[level] != nullptr) {
+        avoid = query_level[level];
+      } else if (inside) {
+        // Start or goal in danger: that danger cannot be avoided, the rest can.
+        CollisionCheckerConfig cc = cfg.collision;
+        cc.obstacle_min_cost = cfg.avoid_cost_levels[level];
+        cc.keep_free_configurations = free_goals;
+        cc.keep_free_configurations.push_back(start);
+        query_avoid.emplace_back(model, m.map_copy, cc);
+        avoid = query_level[level] = &query_avoid.back();
+      }
+      std::vector<Eigen::VectorXd> g2;
+      for (const auto& g : free_goals) {
+        if (avoid->isFree(g)) g2.push_back(g);
+      }
+      if (!avoid->isFree(start) || g2.empty()) continue;
+      checker = avoid;
+      run_goals = std::move(g2);
+      limit = std::min(left, cfg.avoid_run_time_s);
+    }
+    const auto tr = Clock::now();
+    auto path = detail::solveRrtConnect(*checker, start, run_goals, cfg.range_rad, limit);
+    result.planning_s += since(tr);
+    if (!path) {
+      // A danger-avoiding run may fail where the danger blocks every way round.
+      if (checker == &m.checker) ++failures;
+      continue;
+    }
+    if (solutions.empty()) {
+      result.first_solution_s = since(t0);
+      result.first_solution_cost = m.cost.pathCost(*path);
+    }
+    solutions.push_back(std::move(*path));
+  }
+  result.solutions = static_cast<int>(solutions.size());
+  if (solutions.empty()) {
+    result.status = PlanStatus::kNoSolution;
+    return result;
+  }
+
+  // Smooth each with the objective; keep the least Eq. 4 (or length) one.
+  const auto ts = Clock::now();
+  double best = std::numeric_limits<double>::infinity();
+  auto objective = [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+    return m.objective(a, b);
+  };
+  for (auto& path : solutions) {
+    const double value =
+        detail::shortcutPath(path, m.checker, objective, cfg.shortcut_attempts, m.rng);
+    result.solution_costs.push_back(value);
+    if (value < best) {
+      best = value;
+      result.path = path;
+    }
+  }
+  result.smoothing_s = since(ts);
+  result.cost = m.cost.pathCost(result.path);
+  if (!cfg.danger_objective) {
+    for (auto& c : result.solution_costs) c = 0.0;
+    for (std::size_t i = 0; i < solutions.size(); ++i) {
+      result.solution_costs[i] = m.cost.pathCost(solutions[i]).total();
+    }
+  }
+  result.joint_length_rad = jointPathLength(result.path);
+  if (!goal.joints) {
+    const Eigen::Isometry3d T = model.toolPose(result.path.back());
+    result.tool_position_error_m = (T.translation() - goal.pose.translation()).norm();
+    result.tool_orientation_error_rad = rotationAngle(T.linear(), goal.pose.linear());
+  }
+  result.status = PlanStatus::kSuccess;
+  return result;
+}
+
+}  // namespace dangermap::planners

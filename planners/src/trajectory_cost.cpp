@@ -1,0 +1,244 @@
+#include "dangermap/planners/trajectory_cost.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "dangermap/error.hpp"
+#include "dangermap/kernels/ray_traversal.hpp"
+#include "dangermap/planners/sweep_bound.hpp"
+#include "voxel_field.hpp"
+
+namespace dangermap::planners {
+
+namespace {
+constexpr int kGapRadiusCells = 4;
+
+struct CostScratch {
+  std::vector<Eigen::Isometry3d> poses;
+  std::vector<kernels::CapsuleD> capsules;
+  std::vector<Eigen::Vector3d> prev, cur, prev_stations, cur_stations;
+  std::vector<kernels::VoxelSpan> spans;
+  Eigen::VectorXd q;
+};
+CostScratch& costScratch() {
+  thread_local CostScratch s;
+  return s;
+}
+}  // namespace
+
+void TrajectoryCostConfig::validate() const {
+  std::ostringstream s;
+  if (!(axial_spacing_fraction > 0.0 && axial_spacing_fraction <= 4.0)) {
+    s << "TrajectoryCostConfig: axial_spacing_fraction must be in (0, 4], got "
+      << axial_spacing_fraction;
+  } else if (ring_points < 0 || ring_points > 64) {
+    s << "TrajectoryCostConfig: ring_points must be in [0, 64], got " << ring_points;
+  } else if (!(padding_m >= 0.0 && padding_m < 1.0)) {
+    s << "TrajectoryCostConfig: padding_m must be in [0, 1), got " << padding_m;
+  } else if (!(step_fraction > 0.0 && step_fraction <= 2.0)) {
+    s << "TrajectoryCostConfig: step_fraction must be in (0, 2], got " << step_fraction;
+  } else {
+    return;
+  }
+  throw Error(s.str());
+}
+
+struct TrajectoryCost::Impl {
+  const RobotModel* model;
+  TrajectoryCostConfig config;
+  SweepBound sweep;
+  detail::VoxelRegion region;
+  kernels::Grid grid;
+  std::vector<float> cost;  // per region cell
+  std::vector<float> gap;   // lower bound to the nearest costed voxel
+  std::size_t costed = 0;
+  std::vector<int> stations;  // per capsule
+  std::size_t points_per_station = 1;
+  std::size_t point_count = 0;
+  std::size_t station_count = 0;
+  double max_step_m = 0.025;
+
+  Impl(const RobotModel& m, const TrajectoryCostConfig& c)
+      : model(&m), config(c), sweep(m, c.padding_m) {}
+
+  // Points (and station centres) at configuration q.
+  void sample(const Eigen::VectorXd& q, CostScratch& s, std::vector<Eigen::Vector3d>& pts,
+              std::vector<Eigen::Vector3d>& centres) const {
+    model->forwardKinematics(q, s.poses);
+    model->collisionCapsules(s.poses, config.padding_m, s.capsules);
+    pts.resize(point_count);
+    centres.resize(station_count);
+    std::size_t p = 0, st = 0;
+    for (std::size_t c = 0; c < s.capsules.size(); ++c) {
+      const auto& cap = s.capsules[c];
+      const Eigen::Vector3d d = cap.b - cap.a;
+      const double len = d.norm();
+      const Eigen::Vector3d u = len > 0.0 ? Eigen::Vector3d(d / len) : Eigen::Vector3d::UnitZ();
+      Eigen::Vector3d e = Eigen::Vector3d::UnitX();
+      if (std::abs(u.y()) < std::abs(u(0)) && std::abs(u.y()) <= std::abs(u.z())) {
+        e = Eigen::Vector3d::UnitY();
+      } else if (std::abs(u.z()) < std::abs(u(0)) && std::abs(u.z()) < std::abs(u.y())) {
+        e = Eigen::Vector3d::UnitZ();
+      }
+      const Eigen::Vector3d v = u.cross(e).normalized();
+      const Eigen::Vector3d w = u.cross(v);
+      const int n = stations[c];
+      for (int i = 0; i < n; ++i) {
+        const Eigen::Vector3d ci = cap.a + (static_cast<double>(i) / (n - 1)) * d;
+        centres[st++] = ci;
+        pts[p++] = ci;
+        for (int m = 0; m < config.ring_points; ++m) {
+          const double th = 2.0 * M_PI * m / config.ring_points;
+          pts[p++] = ci + cap.radius * (std::cos(th) * v + std::sin(th) * w);
+        }
+      }
+      if (config.end_caps) {
+        pts[p++] = cap.a - cap.radius * u;
+        pts[p++] = cap.b + cap.radius * u;
+      }
+    }
+  }
+
+  double segmentDanger(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                       std::vector<kernels::VoxelSpan>& spans) const {
+    spans.clear();
+    kernels::segmentVoxelSpans(a, b, grid, spans);
+    double sum = 0.0;
+    for (const auto& sp : spans) {
+      const std::int64_t i = region.index(sp.key);
+      if (i >= 0) sum += sp.length_m * static_cast<double>(cost[static_cast<std::size_t>(i)]);
+    }
+    return sum;
+  }
+
+  // Σ over points of (length, danger) between two sampled states.
+  void step(const CostScratch& s, double step_bound, CostSplit& acc,
+            std::vector<kernels::VoxelSpan>& spans) const {
+    std::size_t p = 0, st = 0;
+    for (std::size_t c = 0; c < stations.size(); ++c) {
+      const double r = s.capsules[c].radius;
+      for (int i = 0; i < stations[c]; ++i, ++st) {
+        const std::int64_t gi = region.indexOf(s.prev_stations[st]);
+        const bool near =
+            costed > 0 &&
+            (gi < 0 || static_cast<double>(gap[static_cast<std::size_t>(gi)]) <= r + step_bound);
+        for (std::size_t k = 0; k < points_per_station; ++k, ++p) {
+          acc.length_m += (s.cur[p] - s.prev[p]).norm();
+          if (near) acc.danger += segmentDanger(s.prev[p], s.cur[p], spans);
+        }
+      }
+      if (config.end_caps) {
+        for (int k = 0; k < 2; ++k, ++p) {
+          acc.length_m += (s.cur[p] - s.prev[p]).norm();
+          if (costed > 0) {
+            const std::int64_t gi = region.indexOf(s.prev[p]);
+            if (gi < 0 || static_cast<double>(gap[static_cast<std::size_t>(gi)]) <= step_bound) {
+              acc.danger += segmentDanger(s.prev[p], s.cur[p], spans);
+            }
+          }
+        }
+      }
+    }
+  }
+};
+
+TrajectoryCost::TrajectoryCost(const RobotModel& model, const engine::MapReader& map,
+                               const TrajectoryCostConfig& config) {
+  config.validate();
+  impl_ = std::make_unique<Impl>(model, config);
+  Impl& m = *impl_;
+  const double res = map.resolution();
+  m.grid = kernels::Grid(res);
+  m.max_step_m = config.step_fraction * res;
+  const double spacing = config.axial_spacing_fraction * res;
+  m.points_per_station = 1 + static_cast<std::size_t>(config.ring_points);
+  for (const LinkCapsule& lc : model.collisionModel()) {
+    const double len = (lc.capsule.b - lc.capsule.a).norm();
+    const int n = std::max(2, static_cast<int>(std::ceil(len / spacing)) + 1);
+    m.stations.push_back(n);
+    m.station_count += static_cast<std::size_t>(n);
+    m.point_count += static_cast<std::size_t>(n) * m.points_per_station + (config.end_caps ? 2 : 0);
+  }
+  // The region: every body point in any configuration (as in the collision checker).
+  const auto poses0 = model.forwardKinematics(Eigen::VectorXd::Zero(model.numJoints()));
+  std::vector<double> chain(poses0.size(), 0.0);
+  for (std::size_t l = 1; l < poses0.size(); ++l) {
+    chain[l] = chain[l - 1] + (poses0[l].translation() - poses0[l - 1].translation()).norm();
+  }
+  double reach = 0.0;
+  for (const LinkCapsule& lc : model.collisionModel()) {
+    reach =
+        std::max(reach, chain[static_cast<std::size_t>(lc.link)] +
+                            std::max(lc.capsule.a.norm(), lc.capsule.b.norm()) + lc.capsule.radius);
+  }
+  reach += config.padding_m + 2.0 * m.max_step_m + 2.0 * res;
+  m.region = detail::VoxelRegion(reach, res);
+  m.cost.assign(m.region.cellCount(), 0.0f);
+  std::vector<std::uint8_t> marked(m.region.cellCount(), 0);
+  map.forEachCosted([&](const kernels::VoxelKey& k, float c) {
+    const std::int64_t i = m.region.index(k);
+    if (i < 0 || !(c > 0.0f)) return;
+    m.cost[static_cast<std::size_t>(i)] = c;
+    marked[static_cast<std::size_t>(i)] = 1;
+    ++m.costed;
+  });
+  m.gap = detail::gapField(m.region, marked, kGapRadiusCells);
+}
+
+TrajectoryCost::~TrajectoryCost() = default;
+TrajectoryCost::TrajectoryCost(TrajectoryCost&&) noexcept = default;
+TrajectoryCost& TrajectoryCost::operator=(TrajectoryCost&&) noexcept = default;
+
+std::size_t TrajectoryCost::bodyPointCount() const noexcept { return impl_->point_count; }
+std::size_t TrajectoryCost::costedVoxelCount() const noexcept { return impl_->costed; }
+const TrajectoryCostConfig& TrajectoryCost::config() const noexcept { return impl_->config; }
+
+void TrajectoryCost::bodyPoints(const Eigen::VectorXd& q, std::vector<Eigen::Vector3d>& out) const {
+  CostScratch& s = costScratch();
+  impl_->sample(q, s, out, s.cur_stations);
+}
+
+int TrajectoryCost::motionSteps(const Eigen::VectorXd& q0,
+                                const Eigen::VectorXd& q1) const noexcept {
+  return impl_->sweep.steps(q0, q1, impl_->max_step_m);
+}
+
+CostSplit TrajectoryCost::motionCost(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const {
+  CostScratch& s = costScratch();
+  const Impl& m = *impl_;
+  const int n = motionSteps(q0, q1);
+  const double step_bound = m.sweep.displacementBound(q0, q1) / n;
+  CostSplit acc;
+  m.sample(q0, s, s.prev, s.prev_stations);
+  for (int k = 1; k <= n; ++k) {
+    s.q = q0 + (static_cast<double>(k) / n) * (q1 - q0);
+    m.sample(s.q, s, s.cur, s.cur_stations);
+    m.step(s, step_bound, acc, s.spans);
+    std::swap(s.prev, s.cur);
+    std::swap(s.prev_stations, s.cur_stations);
+  }
+  const double inv = 1.0 / static_cast<double>(m.point_count);
+  acc.length_m *= inv;
+  acc.danger *= inv;
+  return acc;
+}
+
+CostSplit TrajectoryCost::pathCost(const std::vector<Eigen::VectorXd>& path) const {
+  CostSplit total;
+  for (std::size_t i = 1; i < path.size(); ++i) total += motionCost(path[i - 1], path[i]);
+  return total;
+}
+
+double TrajectoryCost::stateDanger(const Eigen::VectorXd& q) const {
+  CostScratch& s = costScratch();
+  const Impl& m = *impl_;
+  m.sample(q, s, s.cur, s.cur_stations);
+  double sum = 0.0;
+  for (const auto& p : s.cur) {
+    const std::int64_t i = m.region.indexOf(p);
+    if (i >= 0) sum += static_cast<double>(m.cost[static_cast<std::size_t>(i)]);
+  }
+  return sum / static_cast<double>(m.point_count);
+}
+
+}  // namespace dangermap::planners
