@@ -1,13 +1,20 @@
 // Rendering one frame of each simulated depth camera of the paper's rig in the default
-// scene (obstacle mid-reach), on one thread and on all threads. Reports Mrays/s.
+// scene (obstacle mid-reach), on one thread and on all threads. Reports Mrays/s. Then the
+// workcell: one frame per camera model with the UR5 posed from its joint state (posing and
+// committing the scene included), and one controller cycle with the exact distance model.
 
 #include <benchmark/benchmark.h>
 #include <tbb/info.h>
 #include <tbb/task_arena.h>
 
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
 #include <vector>
 
 #include "dangermap/hw/sim/rig.hpp"
+#include "dangermap/hw/sim/workcell.hpp"
 
 namespace {
 
@@ -64,6 +71,88 @@ void BM_SimulatedRigOneSecond(benchmark::State& state) {
   state.counters["frames"] = static_cast<double>(frames.size());
 }
 BENCHMARK(BM_SimulatedRigOneSecond)->Unit(benchmark::kMillisecond);
+
+// The repository's URDF: $DANGERMAP_SOURCE_DIR, else the source tree this file is in.
+std::string urdfPath() {
+  const char* dir = std::getenv("DANGERMAP_SOURCE_DIR");
+  const std::filesystem::path root =
+      dir ? std::filesystem::path(dir)
+          : std::filesystem::path(__FILE__).parent_path().parent_path();
+  return (root / "config" / "robots" / "ur5.urdf").string();
+}
+
+/// The paper workcell running the danger-map test's middle circle with the carried box and a
+/// human reaching in, advanced 4 s into the run.
+std::unique_ptr<dangermap::hw::sim::Workcell> busyWorkcell() {
+  namespace sim = dangermap::hw::sim;
+  sim::Scenario scenario;
+  scenario.attached_boxes.emplace_back();
+  scenario.attached_boxes.back().T_link_box.translation() = Eigen::Vector3d(0.0, 0.0, 0.06);
+  sim::HumanArm human;
+  human.waypoints = {{0.0, {1.15, 0.3, 0.35}}, {4.0, {0.6, 0.3, 0.3}}};
+  scenario.humans.push_back(human);
+  sim::StaticBox box;
+  box.T_base_box.translation() = Eigen::Vector3d(0.6, -0.5, 0.05);
+  scenario.static_boxes.push_back(box);
+  sim::MotionSegment circle;
+  circle.kind = sim::MotionKind::kCircle;
+  circle.centre_base = {0.0, 0.0, 0.4};
+  circle.radius_m = 0.32;
+  circle.period_s = 14.69;
+  circle.approach_s = 1.0;
+  scenario.motion.segments.push_back(circle);
+  auto cell = std::make_unique<sim::Workcell>(sim::paperWorkcell(urdfPath(), 1), scenario);
+  cell->advanceTo(4.0);
+  return cell;
+}
+
+/// One frame of workcell camera `index` on one thread: pose the robot, carried box and human
+/// at the stamp, commit, render (noise on).
+void workcellFrame(benchmark::State& state, std::size_t index) {
+  auto cell = busyWorkcell();
+  const auto& camera = cell->cameras()[index];
+  tbb::task_arena arena(1);
+  dangermap::kernels::Frame frame;
+  std::uint64_t k = 0;
+  double t = 3.0;
+  for (auto _ : state) {
+    t += 1e-3;  // a new stamp every frame: the scene is re-posed each time
+    arena.execute([&] {
+      cell->poseSceneAt(t);
+      camera.model.renderDepth(cell->scene(), cell->cameraPoseAt(index, t), t, k++, frame);
+    });
+    benchmark::DoNotOptimize(frame.points.z.data());
+  }
+  state.SetLabel(camera.model.name);
+}
+
+void BM_WorkcellFrameKinectV2(benchmark::State& state) { workcellFrame(state, 0); }
+void BM_WorkcellFrameKinectV1(benchmark::State& state) { workcellFrame(state, 2); }
+void BM_WorkcellFrameIntelF200Wrist(benchmark::State& state) { workcellFrame(state, 3); }
+BENCHMARK(BM_WorkcellFrameKinectV2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WorkcellFrameKinectV1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WorkcellFrameIntelF200Wrist)->Unit(benchmark::kMillisecond);
+
+/// One 2 ms controller cycle: the tracking law's speedj, the kinematic step with the exact
+/// distance model (robot capsules vs box, forearm, hand and table), the joint history.
+void BM_WorkcellControllerCycle(benchmark::State& state) {
+  auto cell = busyWorkcell();
+  for (auto _ : state) cell->advanceTo(cell->time() + 1e-3);
+  state.counters["distance_m"] = cell->controller().status().last_distance_m;
+}
+BENCHMARK(BM_WorkcellControllerCycle)->Unit(benchmark::kMicrosecond);
+
+/// The distance model alone.
+void BM_WorkcellDistanceModel(benchmark::State& state) {
+  auto cell = busyWorkcell();
+  const dangermap::hw::Joint6 q = cell->controller().status().q;
+  double t = cell->time();
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(cell->distanceAt(q, t));
+    t += 1e-6;
+  }
+}
+BENCHMARK(BM_WorkcellDistanceModel)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 
