@@ -30,10 +30,18 @@ target_link_libraries(compare_filters PRIVATE dangermap::kernels ${PCL_LIBRARIES
 target_include_directories(compare_filters SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 dangermap_set_target_properties(compare_filters)
 
+# Planning: dangermap's planner against OMPL RRT-Connect + fcl::OcTree and OMPL BiTRRT.
+find_package(ompl REQUIRED)
+add_executable(compare_planning compare_planning.cpp)
+target_link_libraries(compare_planning PRIVATE dangermap::planners dangermap::engine ${OMPL_LIBRARIES})
+target_include_directories(compare_planning SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
+target_compile_definitions(compare_planning PRIVATE DANGERMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+dangermap_set_target_properties(compare_planning)
+
 # The comparison programs and benchmarks also run in the test suite, on tiny inputs, so that
 # they cannot rot.
 if(DANGERMAP_BUILD_TESTS)
-  foreach(prog compare_mapping compare_filters)
+  foreach(prog compare_mapping compare_filters compare_planning)
     if(TARGET ${prog})
       add_test(NAME perf_${prog}_tiny COMMAND ${prog} --tiny)
       set_tests_properties(perf_${prog}_tiny PROPERTIES TIMEOUT 900)

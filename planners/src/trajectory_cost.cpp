@@ -57,9 +57,16 @@ struct TrajectoryCost::Impl {
   std::size_t point_count = 0;
   std::size_t station_count = 0;
   double max_step_m = 0.025;
+  std::vector<double> ring_cos, ring_sin;  // cos θ_m, sin θ_m
 
   Impl(const RobotModel& m, const TrajectoryCostConfig& c)
-      : model(&m), config(c), sweep(m, c.padding_m) {}
+      : model(&m), config(c), sweep(m, c.padding_m) {
+    for (int k = 0; k < c.ring_points; ++k) {
+      const double th = 2.0 * M_PI * k / c.ring_points;
+      ring_cos.push_back(std::cos(th));
+      ring_sin.push_back(std::sin(th));
+    }
+  }
 
   // Points (and station centres) at configuration q.
   void sample(const Eigen::VectorXd& q, CostScratch& s, std::vector<Eigen::Vector3d>& pts,
@@ -88,8 +95,8 @@ struct TrajectoryCost::Impl {
         centres[st++] = ci;
         pts[p++] = ci;
         for (int m = 0; m < config.ring_points; ++m) {
-          const double th = 2.0 * M_PI * m / config.ring_points;
-          pts[p++] = ci + cap.radius * (std::cos(th) * v + std::sin(th) * w);
+          pts[p++] = ci + cap.radius * (ring_cos[static_cast<std::size_t>(m)] * v +
+                                        ring_sin[static_cast<std::size_t>(m)] * w);
         }
       }
       if (config.end_caps) {
