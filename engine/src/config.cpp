@@ -63,6 +63,26 @@ void IntegratorConfig::validate() const {
     throw makeError("IntegratorConfig: max_cameras must be in [1, 16], got ", max_cameras);
   }
   if (std::isnan(max_range_m)) throw Error("IntegratorConfig: max_range_m is NaN");
+  if (!(self_filter_tolerance_m >= 0.0) || !std::isfinite(self_filter_tolerance_m)) {
+    throw makeError("IntegratorConfig: self_filter_tolerance_m must be finite and >= 0, got ",
+                    self_filter_tolerance_m);
+  }
+}
+
+SelfFilterMode parseSelfFilterMode(const std::string& name) {
+  if (name == "capsules") return SelfFilterMode::kCapsules;
+  if (name == "ray_mask") return SelfFilterMode::kRayMask;
+  throw makeError("unknown self-filter mode '", name, "' (capsules, ray_mask)");
+}
+
+const char* toString(SelfFilterMode mode) {
+  switch (mode) {
+    case SelfFilterMode::kCapsules:
+      return "capsules";
+    case SelfFilterMode::kRayMask:
+      return "ray_mask";
+  }
+  return "?";
 }
 
 FreeSpaceBackend parseBackend(const std::string& name) {

@@ -12,6 +12,7 @@
 #include <unordered_set>
 
 #include "dangermap/error.hpp"
+#include "dangermap/kernels/capsule_scene.hpp"
 #include "dangermap/kernels/embree_boxes.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
 #include "dangermap/kernels/ray_traversal.hpp"
@@ -135,6 +136,8 @@ struct Integrator::Scratch {
   std::vector<VoxelKey> pass_voxels;
   std::vector<std::uint32_t> slot_of_point;
   std::vector<kernels::Capsule> body;  // the robot at this frame's stamp (self-filter)
+  std::unique_ptr<kernels::CapsuleScene> body_scene;  // SelfFilterMode::kRayMask
+  std::vector<std::uint8_t> body_mask;                // per input point: the robot's
   kernels::VoxelBoxScene boxes;
   std::vector<VoxelKey> box_keys;
   std::vector<kernels::Segment> segments;
@@ -517,12 +520,22 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   kernels::CropParams range_only = pre.crop;
   range_only.radius_m = 0.0f;
   range_only.use_box = false;
+  // The exact self-filter marks the input points whose ray meets the body; the transform
+  // then keeps each point's input index so the marks can be applied.
+  const bool ray_mask = !s.body.empty() && config_.self_filter == SelfFilterMode::kRayMask;
+  if (ray_mask) {
+    if (!s.body_scene) s.body_scene = std::make_unique<kernels::CapsuleScene>();
+    s.body_scene->build(s.body);
+    s.body_scene->maskHitPoints(f.points, f.T_base_cam, config_.self_filter_tolerance_m,
+                                s.body_mask);
+  }
+  const bool keep_index = track_pixels || ray_mask;
   constexpr std::size_t kRange = 32768;
   if (tbb::this_task_arena::max_concurrency() == 1 || f.points.size() <= kRange) {
     s.all.clear();
     s.all_pixel.clear();
-    const kernels::CropStats cs = kernels::transformCrop(f.points, T, range_only, s.all,
-                                                         track_pixels ? &s.all_pixel : nullptr);
+    const kernels::CropStats cs =
+        kernels::transformCrop(f.points, T, range_only, s.all, keep_index ? &s.all_pixel : nullptr);
     st.non_finite = cs.non_finite;
     st.out_of_range = cs.out_of_range;
   } else {
@@ -550,20 +563,33 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       st.out_of_range += s.part_stats[q].out_of_range;
     }
     s.all.resize(offset[parts]);
-    if (track_pixels) s.all_pixel.resize(offset[parts]);
+    if (keep_index) s.all_pixel.resize(offset[parts]);
     tbb::parallel_for(std::size_t{0}, parts, [&](std::size_t q) {
       const PointsSoA& from = s.part[q];
       std::copy(from.x.begin(), from.x.end(), s.all.x.begin() + offset[q]);
       std::copy(from.y.begin(), from.y.end(), s.all.y.begin() + offset[q]);
       std::copy(from.z.begin(), from.z.end(), s.all.z.begin() + offset[q]);
-      if (track_pixels) {
+      if (keep_index) {
         std::copy(s.part_pixel[q].begin(), s.part_pixel[q].end(), s.all_pixel.begin() + offset[q]);
       }
     });
   }
 
   // Robot self-filter (paper III-E): the body's own points go before anything else.
-  if (!s.body.empty()) {
+  if (ray_mask) {
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < s.all.size(); ++i) {
+      if (s.body_mask[s.all_pixel[i]]) continue;
+      s.all.x[kept] = s.all.x[i];
+      s.all.y[kept] = s.all.y[i];
+      s.all.z[kept] = s.all.z[i];
+      s.all_pixel[kept] = s.all_pixel[i];
+      ++kept;
+    }
+    st.self_filtered = s.all.size() - kept;
+    s.all.resize(kept);
+    s.all_pixel.resize(track_pixels ? kept : 0);
+  } else if (!s.body.empty()) {
     st.self_filtered = kernels::removePointsInCapsules(s.all, s.body.data(), s.body.size(),
                                                        track_pixels ? &s.all_pixel : nullptr);
   }

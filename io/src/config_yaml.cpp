@@ -191,6 +191,8 @@ void readIntegrator(Section s, engine::IntegratorConfig& c) {
   s.read("max_range_m", c.max_range_m);
   s.read("num_threads", c.num_threads);
   s.read("max_cameras", c.max_cameras);
+  s.readEnum("self_filter", c.self_filter, engine::parseSelfFilterMode);
+  s.read("self_filter_tolerance_m", c.self_filter_tolerance_m);
   s.finish();
 }
 
@@ -298,6 +300,10 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
   line(os, 2, "num_threads", std::to_string(c.num_threads), "TBB arena size; 0 = all cores");
   line(os, 2, "max_cameras", std::to_string(c.max_cameras),
        "camera ids in [0, max_cameras), <= 16");
+  line(os, 2, "self_filter", engine::toString(c.self_filter),
+       "capsules | ray_mask (robot points: inside a link, or on a ray that meets one)");
+  line(os, 2, "self_filter_tolerance_m", number(c.self_filter_tolerance_m),
+       "ray_mask: how far behind the body a point may lie");
   return os.str();
 }
 

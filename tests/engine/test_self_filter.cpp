@@ -112,6 +112,37 @@ TEST_P(SelfFilter, FreeSpaceThroughTheFilteredBodyStillClearsItsOldCost) {
   EXPECT_GT(floor_now, 100u);
 }
 
+TEST_P(SelfFilter, RayMaskRemovesNoisyPointsBehindTheBody) {
+  // Depth noise (σ = 5 mm) pushes some of the link's points behind its surface along their
+  // rays; with a capsule that only just covers the link the capsule test keeps a few, the ray
+  // mask (2 cm tolerance, 4σ) none.
+  const bool organised = GetParam();
+  const std::vector<Box> boxes{{{-1.4, -1.4, -0.05}, {1.4, 1.4, 0.0}}, kLink};
+  Frame f = testing::renderBoxes(boxes, testing::lookAt({1.3, 0.8, 0.9}, {0.3, 0.0, 0.2}), 160, 120,
+                                 120.0, 1.0, 0, 0.005, 7);
+  f.organised = organised;
+  const Capsule tight{kBody.a, kBody.b, 0.0708f};
+  IntegratorConfig cfg;
+  cfg.num_threads = 1;
+  cfg.preprocess.downsample = false;
+  cfg.preprocess.outlier_stage = engine::OutlierStage::kOff;
+  Integrator caps(cfg);
+  cfg.self_filter = engine::SelfFilterMode::kRayMask;
+  Integrator mask(cfg);
+  const auto body = [&](double, std::vector<Capsule>& out) {
+    out.push_back(tight);
+    return true;
+  };
+  caps.setRobotBody(body);
+  mask.setRobotBody(body);
+  const auto a = caps.integrate(f);
+  const auto b = mask.integrate(f);
+  ASSERT_EQ(b.status, FrameStatus::kIntegrated);
+  EXPECT_GT(b.self_filtered, a.self_filtered);
+  EXPECT_GT(linkVoxels(caps), 0u);
+  EXPECT_EQ(linkVoxels(mask), 0u);
+}
+
 INSTANTIATE_TEST_SUITE_P(OrganisedAndNot, SelfFilter, ::testing::Bool(),
                          [](const ::testing::TestParamInfo<bool>& i) {
                            return i.param ? "organised" : "unorganised";

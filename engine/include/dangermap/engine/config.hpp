@@ -37,6 +37,14 @@ enum class FreeSpaceBackend {
                 ///< (exact-mode free space) whatever the ray mode; organised frames only
 };
 
+/// How the robot self-filter (Integrator::setRobotBody) decides a point is the robot's.
+enum class SelfFilterMode {
+  kCapsules,  ///< the point lies inside a padded link capsule (paper III-E; SIMD, fast)
+  kRayMask,   ///< the point's camera ray meets a capsule no farther than the point plus
+              ///< `self_filter_tolerance_m` (exact whatever the depth noise along the ray;
+              ///< Embree, slower)
+};
+
 /// Which rays are cast.
 enum class RayMode {
   kExact,        ///< one ray per point (OctoMap insertPointCloud)
@@ -71,6 +79,8 @@ struct IntegratorConfig {
   double max_range_m = -1.0;  ///< OctoMap maxrange: longer rays are cut, no endpoint; < 0 off
   int num_threads = 0;        ///< TBB arena size; 0 = all cores
   int max_cameras = 16;       ///< camera ids must be in [0, max_cameras); at most 16
+  SelfFilterMode self_filter = SelfFilterMode::kCapsules;  ///< see SelfFilterMode
+  double self_filter_tolerance_m = 0.02;  ///< kRayMask: how far behind the body a point may be
   void validate() const;
 };
 
@@ -80,6 +90,10 @@ FreeSpaceBackend parseBackend(const std::string& name);
 RayMode parseRayMode(const std::string& name);
 /// Parses "off", "before_downsample", "after_downsample".
 OutlierStage parseOutlierStage(const std::string& name);
+/// Parses "capsules", "ray_mask".
+SelfFilterMode parseSelfFilterMode(const std::string& name);
+/// Name of a self-filter mode, as parseSelfFilterMode takes it.
+const char* toString(SelfFilterMode mode);
 /// Name of a backend, as parseBackend takes it.
 const char* toString(FreeSpaceBackend backend);
 /// Name of a ray mode, as parseRayMode takes it.
