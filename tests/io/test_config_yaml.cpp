@@ -45,6 +45,8 @@ void expectEqualConfigs(const IntegratorConfig& a, const IntegratorConfig& b) {
   EXPECT_EQ(a.max_range_m, b.max_range_m);
   EXPECT_EQ(a.num_threads, b.num_threads);
   EXPECT_EQ(a.max_cameras, b.max_cameras);
+  EXPECT_EQ(a.self_filter, b.self_filter);
+  EXPECT_EQ(a.self_filter_tolerance_m, b.self_filter_tolerance_m);
 }
 
 // Every field different from its default (and valid).
@@ -75,6 +77,8 @@ IntegratorConfig nonDefaultConfig() {
   c.max_range_m = 3.5;
   c.num_threads = 2;
   c.max_cameras = 4;
+  c.self_filter = engine::SelfFilterMode::kRayMask;
+  c.self_filter_tolerance_m = 0.035;
   return c;
 }
 
@@ -133,6 +137,8 @@ integrator:
   max_range_m: 3.5
   num_threads: 2
   max_cameras: 4
+  self_filter: ray_mask
+  self_filter_tolerance_m: 0.035
 )");
   expectEqualConfigs(c, nonDefaultConfig());
 }
@@ -185,6 +191,8 @@ TEST(ConfigYaml, InvalidValuesRejectedByValidate) {
   EXPECT_CONTAINS(msg, "resolution_m");
   EXPECT_CONTAINS(msg, "-1");
   EXPECT_CONTAINS(errorOf("integrator:\n  max_cameras: 40\n"), "40");
+  EXPECT_CONTAINS(errorOf("integrator:\n  self_filter: mesh\n"), "mesh");
+  EXPECT_CONTAINS(errorOf("integrator:\n  self_filter_tolerance_m: -1\n"), "-1");
   EXPECT_CONTAINS(errorOf("preprocess:\n  downsample: false\n"), "after_downsample");
 }
 
@@ -235,7 +243,7 @@ TEST(ConfigYaml, ShippedDefaultFileEqualsTheDefaults) {
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_EQ(keyPaths(text.str()), keyPaths(integratorConfigToYaml(IntegratorConfig{})));
-  EXPECT_EQ(keyPaths(text.str()).size(), 30u);  // 25 fields + 5 sections
+  EXPECT_EQ(keyPaths(text.str()).size(), 32u);  // 27 fields + 5 sections
 }
 
 TEST(ConfigYaml, LoadNamesTheFile) {
