@@ -36,7 +36,12 @@ double segmentBoxDistanceSq(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
       if (t1 > 0.0 && t1 < 1.0) ts[nt++] = t1;
     }
   }
-  std::sort(ts, ts + nt);
+  for (int i = 1; i < nt; ++i) {  // insertion sort of at most 8 parameters
+    const double v = ts[i];
+    int j = i - 1;
+    for (; j >= 0 && ts[j] > v; --j) ts[j + 1] = ts[j];
+    ts[j + 1] = v;
+  }
   double best = std::numeric_limits<double>::infinity();
   for (int k = 0; k + 1 < nt; ++k) {
     const double t0 = ts[k], t1 = ts[k + 1];
