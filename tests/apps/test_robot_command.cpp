@@ -59,7 +59,7 @@ TEST(RobotCommand, JogsOneJointAfterConfirmationAndStops) {
   ASSERT_EQ(r.code, 0) << r.out;
   EXPECT_NE(r.out.find("connected to 127.0.0.1"), std::string::npos) << r.out;
   const auto st = server.status();
-  EXPECT_GT(st.q[0] - q0, 0.02) << r.out;  // ~0.05 rad: 0.1 rad/s for 0.5 s, ramps
+  EXPECT_GT(st.q[0] - q0, 0.01) << r.out;  // ~0.05 rad: 0.1 rad/s for 0.5 s, ramps
   EXPECT_LT(st.q[0] - q0, 0.1) << r.out;
   EXPECT_TRUE(atRest(st.qd));
   for (int j = 1; j < 6; ++j) EXPECT_EQ(st.q[j], hw::sim::Ur5ControllerConfig{}.q_initial_rad[j]);

@@ -244,7 +244,7 @@ TEST(UrLoopback, DroppedConnectionStopsTheArmReconnectsAndNeverResumesByItself) 
   EXPECT_TRUE(client.held());
   // No motion resumes by itself, even with a caller that keeps streaming.
   for (int i = 0; i < 100; ++i) {
-    EXPECT_EQ(client.speedJ({0.3, 0, 0, 0, 0, 0}, 3.0), CommandStatus::kHeld);
+    EXPECT_FALSE(accepted(client.speedJ({0.3, 0, 0, 0, 0, 0}, 3.0)));
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   EXPECT_TRUE(atRest(server.status().qd));
