@@ -71,6 +71,7 @@ IntegratorConfig comparisonConfig(RayMode mode, FreeSpaceBackend backend, int th
   c.preprocess.downsample = false;
   c.preprocess.outlier_stage = engine::OutlierStage::kOff;
   c.preprocess.cropped_points_clear_space = false;  // OctoMap never sees the cropped points
+  c.preprocess.flying_pixel_filter = false;         // both sides get every point
   return c;
 }
 

@@ -26,6 +26,13 @@ void MapConfig::validate() const {
 }
 
 void PreprocessConfig::validate() const {
+  if (!(flying_pixel_min_jump_m > 0.0f) || !std::isfinite(flying_pixel_min_jump_m) ||
+      !(flying_pixel_relative_jump >= 0.0f) || !std::isfinite(flying_pixel_relative_jump)) {
+    throw makeError(
+        "PreprocessConfig: need flying_pixel_min_jump_m > 0 and "
+        "flying_pixel_relative_jump >= 0, got ",
+        flying_pixel_min_jump_m, " and ", flying_pixel_relative_jump);
+  }
   if (!std::isfinite(crop.radius_m)) {
     throw makeError("PreprocessConfig: crop radius must be finite, got ", crop.radius_m);
   }

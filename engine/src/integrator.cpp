@@ -14,6 +14,7 @@
 #include "dangermap/error.hpp"
 #include "dangermap/kernels/capsule_scene.hpp"
 #include "dangermap/kernels/embree_boxes.hpp"
+#include "dangermap/kernels/flying_pixels.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
 #include "dangermap/kernels/ray_traversal.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
@@ -138,6 +139,7 @@ struct Integrator::Scratch {
   std::vector<kernels::Capsule> body;  // the robot at this frame's stamp (self-filter)
   std::unique_ptr<kernels::CapsuleScene> body_scene;  // SelfFilterMode::kRayMask
   std::vector<std::uint8_t> body_mask;                // per input point: the robot's
+  std::vector<std::uint8_t> flying_mask;              // per input point: a flying pixel
   kernels::VoxelBoxScene boxes;
   std::vector<VoxelKey> box_keys;
   std::vector<kernels::Segment> segments;
@@ -529,7 +531,17 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
     s.body_scene->maskHitPoints(f.points, f.T_base_cam, config_.self_filter_tolerance_m,
                                 s.body_mask);
   }
-  const bool keep_index = track_pixels || ray_mask;
+  // Flying pixels of organised frames are dropped with the same per-input mask.
+  const bool flying = pre.flying_pixel_filter && f.organised && f.camera.width > 0 &&
+                      static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size();
+  std::size_t flying_marked = 0;
+  if (flying) {
+    flying_marked = kernels::markFlyingPixels(f.points, f.camera.width, f.camera.height,
+                                              pre.flying_pixel_min_jump_m,
+                                              pre.flying_pixel_relative_jump, s.flying_mask);
+  }
+  const bool by_edge = flying_marked > 0;
+  const bool keep_index = track_pixels || ray_mask || by_edge;
   constexpr std::size_t kRange = 32768;
   if (tbb::this_task_arena::max_concurrency() == 1 || f.points.size() <= kRange) {
     s.all.clear();
@@ -576,20 +588,27 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   }
 
   // Robot self-filter (paper III-E): the body's own points go before anything else.
-  if (ray_mask) {
-    std::size_t kept = 0;
+  if (ray_mask || by_edge) {
+    std::size_t kept = 0, flown = 0;
     for (std::size_t i = 0; i < s.all.size(); ++i) {
-      if (s.body_mask[s.all_pixel[i]]) continue;
+      const std::uint32_t in = s.all_pixel[i];
+      if (by_edge && s.flying_mask[in]) {
+        ++flown;
+        continue;
+      }
+      if (ray_mask && s.body_mask[in]) continue;
       s.all.x[kept] = s.all.x[i];
       s.all.y[kept] = s.all.y[i];
       s.all.z[kept] = s.all.z[i];
       s.all_pixel[kept] = s.all_pixel[i];
       ++kept;
     }
-    st.self_filtered = s.all.size() - kept;
+    if (ray_mask) st.self_filtered = s.all.size() - kept - flown;
+    st.flying_pixels = flown;  // of those that passed the transform's checks
     s.all.resize(kept);
     s.all_pixel.resize(track_pixels ? kept : 0);
-  } else if (!s.body.empty()) {
+  }
+  if (!ray_mask && !s.body.empty()) {
     st.self_filtered = kernels::removePointsInCapsules(s.all, s.body.data(), s.body.size(),
                                                        track_pixels ? &s.all_pixel : nullptr);
   }

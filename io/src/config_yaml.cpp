@@ -182,6 +182,9 @@ void readPreprocess(Section s, engine::PreprocessConfig& c) {
   s.readEnum("outlier_stage", c.outlier_stage, engine::parseOutlierStage);
   readOutliers(s.child("outliers"), c.outliers);
   s.read("cropped_points_clear_space", c.cropped_points_clear_space);
+  s.read("flying_pixel_filter", c.flying_pixel_filter);
+  s.read("flying_pixel_min_jump_m", c.flying_pixel_min_jump_m);
+  s.read("flying_pixel_relative_jump", c.flying_pixel_relative_jump);
   s.finish();
 }
 
@@ -293,6 +296,12 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
   line(os, 4, "stddev_mul", number(p.outliers.stddev_mul), "threshold: mean + stddev_mul * sigma");
   line(os, 2, "cropped_points_clear_space", boolean(p.cropped_points_clear_space),
        "rays to cropped points still clear free space");
+  line(os, 2, "flying_pixel_filter", boolean(p.flying_pixel_filter),
+       "organised frames: drop points between a nearer and a farther neighbour");
+  line(os, 2, "flying_pixel_min_jump_m", number(p.flying_pixel_min_jump_m),
+       "flying pixels: depth jump to both neighbours, m");
+  line(os, 2, "flying_pixel_relative_jump", number(p.flying_pixel_relative_jump),
+       "or this fraction of the depth if larger");
   os << "integrator:\n";
   line(os, 2, "ray_mode", engine::toString(c.ray_mode), "exact | discretized");
   line(os, 2, "backend", engine::toString(c.backend), "auto | dda | embree | projective");

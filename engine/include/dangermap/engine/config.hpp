@@ -67,6 +67,12 @@ struct PreprocessConfig {
   kernels::OutlierRemovalParams outliers{8, 3.0};               ///< k neighbours, σ multiplier
   bool cropped_points_clear_space = true;  ///< rays to points outside the crop still clear
                                            ///< free space (their endpoints are not occupied)
+  /// Organised frames: drop the flying pixels (kernels/flying_pixels.hpp) before anything
+  /// else. Time-of-flight cameras put them between the surfaces at every depth edge; with
+  /// Eq. 1's ~21 s decay they would fill the workspace with ghost danger.
+  bool flying_pixel_filter = true;
+  float flying_pixel_min_jump_m = 0.04f;     ///< nearer and farther neighbours by at least this,
+  float flying_pixel_relative_jump = 0.02f;  ///< or by this fraction of the depth if larger
   void validate() const;
 };
 

@@ -38,6 +38,7 @@ struct FrameStats {
   std::size_t cropped = 0;          ///< outside the workspace crop
   std::size_t outliers = 0;         ///< removed by statistical outlier removal
   std::size_t self_filtered = 0;    ///< removed by the robot self-filter (inside the body)
+  std::size_t flying_pixels = 0;    ///< dropped as flying pixels (organised frames)
   std::size_t endpoints = 0;        ///< points whose voxel becomes occupied
   std::size_t rays = 0;             ///< rays cast (endpoint and pass-through)
   std::size_t occupied_voxels = 0;  ///< unique occupied voxels

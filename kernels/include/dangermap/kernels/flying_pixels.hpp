@@ -1,0 +1,24 @@
+#pragma once
+/// @file
+/// Flying pixels of organised depth frames: time-of-flight cameras mix the foreground and
+/// background depths at an edge into points floating between the two surfaces. A pixel is
+/// flying when its 3×3 neighbourhood holds both a nearer and a farther point by more than a
+/// jump: it lies strictly between two surfaces. Edge pixels of a real surface have no nearer
+/// (foreground) or no farther (background) neighbour and stay.
+
+#include <cstdint>
+#include <vector>
+
+#include "dangermap/kernels/types.hpp"
+
+namespace dangermap::kernels {
+
+/// Marks (mask[i] = 1) the flying pixels of the organised frame `points_cam` (camera frame,
+/// row-major `width` × `height`, invalid pixels non-finite): those whose camera-frame depth z
+/// has a neighbour nearer than z − jump and one farther than z + jump, jump =
+/// max(min_jump_m, relative_jump · z). Returns the number marked; `mask` is resized to the
+/// frame and cleared first. Nothing is marked when the size does not match. Pure.
+std::size_t markFlyingPixels(const PointsSoA& points_cam, int width, int height, float min_jump_m,
+                             float relative_jump, std::vector<std::uint8_t>& mask);
+
+}  // namespace dangermap::kernels
