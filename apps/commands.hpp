@@ -12,6 +12,9 @@ int runSim(int argc, char** argv);
 /// `dangermap sim robot-server`: a simulated UR5 on loopback (RTDE, URScript, dashboard).
 int runSimRobotServer(int argc, char** argv);
 
+/// `dangermap sim danger-map-test`: the paper's danger-map construction test.
+int runSimDangerMapTest(int argc, char** argv);
+
 /// `dangermap robot`: live state, jog, joint trajectories over RTDE + URScript.
 int runRobot(int argc, char** argv);
 

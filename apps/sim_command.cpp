@@ -17,6 +17,8 @@ struct SimSubcommand {
 };
 
 const SimSubcommand kSubcommands[] = {
+    {"danger-map-test", "the paper's danger-map construction test (Sec. IV-B), JSON + PNG + .ot",
+     runSimDangerMapTest},
     {"robot-server", "a simulated UR5 on loopback (RTDE 30004, URScript 30002, dashboard 29999)",
      runSimRobotServer},
 };

@@ -157,12 +157,16 @@ void OctomapMirror::writeOccupiedNowBt(const std::string& path) const {
   }
 }
 
-void writeColorOt(const MapReader& map, const std::string& path) {
-  octomap::ColorOcTree tree(map.resolution());
+namespace {
+
+template <typename ForEach>
+void writeColorTree(double resolution, const ForEach& for_each, const std::string& path) {
+  octomap::ColorOcTree tree(resolution);
   tree.setClampingThresMin(1e-4);
   tree.setClampingThresMax(1.0 - 1e-4);
-  map.forEachCosted([&](const VoxelKey& k, float c) {
-    if (!inOctomapRange(k)) return;
+  for_each([&](const VoxelKey& k, float c) {
+    if (!inOctomapRange(k) || !(c > 0.0f)) return;
+    c = std::min(c, 1.0f);
     const auto ok = toOctomap(k);
     tree.setNodeValue(ok, toLogOdds(0.5f + 0.5f * c), true);
     const RiskColour col = riskColour(c);
@@ -171,6 +175,23 @@ void writeColorOt(const MapReader& map, const std::string& path) {
   // ColorOcTree::updateInnerOccupancy dereferences the root without a check.
   if (tree.getRoot()) tree.updateInnerOccupancy();
   if (!tree.write(path)) throw makeError("cannot write OctoMap file '", path, "'");
+}
+
+}  // namespace
+
+void writeColorOt(const MapReader& map, const std::string& path) {
+  writeColorTree(
+      map.resolution(), [&](const auto& visit) { map.forEachCosted(visit); }, path);
+}
+
+void writeColorOt(const std::vector<std::pair<VoxelKey, float>>& voxels, double resolution_m,
+                  const std::string& path) {
+  writeColorTree(
+      resolution_m,
+      [&](const auto& visit) {
+        for (const auto& [k, c] : voxels) visit(k, c);
+      },
+      path);
 }
 
 }  // namespace dangermap::engine

@@ -5,6 +5,8 @@
 
 #include <memory>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "dangermap/engine/danger_map.hpp"
 
@@ -60,5 +62,11 @@ class OctomapMirror {
 /// Writes any map state as a ColorOcTree `.ot` (see OctomapMirror::writeColorOt) without a
 /// mirror, e.g. from a Snapshot on another thread.
 void writeColorOt(const MapReader& map, const std::string& path);
+
+/// Writes voxels with costs in (0, 1] (others skipped) as a ColorOcTree `.ot` coloured by
+/// riskColour, e.g. a time-averaged danger map. Throws dangermap::Error when the file cannot
+/// be written.
+void writeColorOt(const std::vector<std::pair<kernels::VoxelKey, float>>& voxels,
+                  double resolution_m, const std::string& path);
 
 }  // namespace dangermap::engine

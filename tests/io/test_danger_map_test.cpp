@@ -1,0 +1,74 @@
+// The danger-map construction test on a short run of the shipped scenario, and the PNG
+// writer it uses.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "dangermap/error.hpp"
+#include "dangermap/hw/sim/danger_map_test.hpp"
+#include "dangermap/io/png_image.hpp"
+#include "dangermap/io/scenario_yaml.hpp"
+#include "io_test_support.hpp"
+
+namespace dangermap {
+namespace {
+
+TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
+  const auto scenario =
+      io::loadScenario((io::test::sourceDir() / "config/scenarios/danger_map_test.yaml").string());
+  const auto workcell = io::loadWorkcellConfig(scenario.workcell_path);
+  hw::sim::DangerMapTestConfig cfg;
+  const auto r = hw::sim::runDangerMapTest(workcell, scenario, cfg, 1, 3.0);
+  EXPECT_NEAR(r.simulated_s, 3.0, 0.01);
+  EXPECT_EQ(r.repetitions, 1);
+  EXPECT_GT(r.frames_integrated, 100u);
+  EXPECT_GT(r.points_self_filtered, 10000u);  // the arm is in view of every camera
+  EXPECT_GT(r.samples, 25u);
+  ASSERT_EQ(r.rings.size(), 3u);
+  EXPECT_EQ(r.rings[0].name, "inner");
+  EXPECT_EQ(r.rings[2].name, "outer");
+  // After 3 s the object has only run part of the inner circle: voxels there, with costs.
+  EXPECT_GT(r.rings[0].voxels, 10u);
+  EXPECT_GT(r.rings[0].mean_cost, 0.0);
+  for (const auto& ring : r.rings) {
+    if (ring.voxels == 0) continue;
+    EXPECT_NEAR(ring.band_share[0] + ring.band_share[1] + ring.band_share[2], 1.0, 1e-9);
+  }
+  // No voxel stands where only the robot's own links were (the base column at 0.2-0.4 m
+  // height, inside the shoulder): the self-filter keeps the robot out of the map.
+  std::size_t in_base = 0;
+  for (const auto& [k, c] : r.averaged) {
+    const Eigen::Vector3d p = kernels::keyToPoint(k, r.resolution_m);
+    if (p.head<2>().norm() < 0.04 && p.z() > 0.2 && p.z() < 0.4) ++in_base;
+  }
+  EXPECT_EQ(in_base, 0u);
+  EXPECT_THROW(hw::sim::runDangerMapTest(
+                   workcell, scenario,
+                   [] {
+                     hw::sim::DangerMapTestConfig bad;
+                     bad.sample_period_s = 0.0;
+                     return bad;
+                   }(),
+                   1, 1.0),
+               Error);
+}
+
+TEST(PngImage, RoundTripAndErrors) {
+  io::RgbImage img(7, 5, 10, 20, 30);
+  img.set(3, 2, 200, 100, 50);
+  img.fillRect(5, 0, 9, 2, 1, 2, 3);  // clipped at the right edge
+  const auto path = (std::filesystem::temp_directory_path() / "dangermap_png_test.png").string();
+  io::writePng(path, img);
+  const io::RgbImage back = io::readPng(path);
+  EXPECT_EQ(back.width, 7);
+  EXPECT_EQ(back.height, 5);
+  EXPECT_EQ(back.rgb, img.rgb);
+  std::filesystem::remove(path);
+  io::RgbImage broken;
+  EXPECT_THROW(io::writePng(path, broken), Error);
+  EXPECT_THROW(io::readPng("/nonexistent/dir/x.png"), Error);
+  EXPECT_THROW(io::RgbImage(0, 3), Error);
+}
+
+}  // namespace
+}  // namespace dangermap
