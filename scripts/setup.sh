@@ -8,7 +8,7 @@ packages=(
   libeigen3-dev libtbb-dev libembree-dev liboctomap-dev libompl-dev libfcl-dev
   liburdfdom-dev libpcl-dev libyaml-cpp-dev libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libpng-dev libbz2-dev libboost-program-options-dev
-  clang-format
+  clang-format clang libclang-rt-14-dev
 )
 
 missing=()
