@@ -127,14 +127,16 @@
   </link>
   <link name="tool0"/>
   <link name="wrist_camera_link">
-    <!-- the camera body (F200-sized, 0.15 m wide) across the optical x axis -->
+    <!-- the camera body (F200-sized, 0.15 m wide) across the optical x axis, its front
+         5 mm behind the optical centre so that the camera's rays start outside its own
+         collision capsule (the ray-traced renderer and the self-filter both see it) -->
     <visual>
-      <origin xyz="0 0 -0.015" rpy="0 1.5707963267948966 0"/>
+      <origin xyz="0 0 -0.02" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.015" length="0.15"/></geometry>
       <material name="camera_black"/>
     </visual>
     <collision>
-      <origin xyz="0 0 -0.015" rpy="0 1.5707963267948966 0"/>
+      <origin xyz="0 0 -0.02" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.015" length="0.15"/></geometry>
     </collision>
   </link>
