@@ -17,6 +17,7 @@
 #include "dangermap/engine/octomap_mirror.hpp"
 #include "dangermap/hw/sim/danger_map_test.hpp"
 #include "dangermap/io/config_yaml.hpp"
+#include "dangermap/io/json_report.hpp"
 #include "dangermap/io/png_image.hpp"
 #include "dangermap/io/scenario_yaml.hpp"
 #include "flags.hpp"
@@ -104,17 +105,6 @@ nlohmann::json report(const hw::sim::DangerMapTestResult& r) {
           {"simulate_and_render_s", r.render_ms / 1000.0}};
 }
 
-void writeJson(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream os(tmp);
-    if (!os) throw makeError("cannot write '", tmp, "'");
-    os << std::setw(2) << j << "\n";
-    if (!os) throw makeError("failed writing '", tmp, "'");
-  }
-  std::filesystem::rename(tmp, path);
-}
-
 }  // namespace
 
 int runSimDangerMapTest(int argc, char** argv) {
@@ -184,7 +174,7 @@ int runSimDangerMapTest(int argc, char** argv) {
   io::writePng(png, topView(r, cfg));
   nlohmann::json j = report(r);
   j["files"] = {{"map", ot}, {"picture", png}, {"scenario", scenario_path}};
-  writeJson(report_path, j);
+  io::writeJsonReport(report_path, j.dump());
 
   std::cout << "danger-map test: " << r.repetitions << " repetitions, " << std::fixed
             << std::setprecision(1) << r.simulated_s << " simulated s in " << r.wall_s

@@ -16,6 +16,7 @@
 #include "dangermap/engine/octomap_mirror.hpp"
 #include "dangermap/hw/sim/rig.hpp"
 #include "dangermap/io/config_yaml.hpp"
+#include "dangermap/io/json_report.hpp"
 #include "dangermap/io/point_cloud_files.hpp"
 #include "flags.hpp"
 
@@ -42,17 +43,6 @@ struct CameraTotals {
   double ms = 0.0;
   std::vector<double> ms_list;
 };
-
-void writeJson(const std::string& path, const nlohmann::json& j) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream os(tmp);
-    if (!os) throw makeError("cannot write '", tmp, "'");
-    os << std::setw(2) << j << "\n";
-    if (!os) throw makeError("failed writing '", tmp, "'");
-  }
-  std::filesystem::rename(tmp, path);
-}
 
 }  // namespace
 
@@ -189,7 +179,7 @@ int runMap(int argc, char** argv) {
   }
   j["cameras"] = cj;
   j["files"] = {{"color_ot", ot}, {"danger_ot", full}, {"occupied_now_bt", bt}};
-  writeJson(o.out_dir + "/summary.json", j);
+  io::writeJsonReport(o.out_dir + "/summary.json", j.dump());
 
   std::cout << "dangermap map: " << frames_total << " frames over " << simulated_s << " s in "
             << std::setprecision(3) << wall_s << " s wall; " << integ.map().costedCount()
