@@ -4,6 +4,7 @@
 #include <utility>
 #include <vector>
 
+#include "compaction_table.hpp"
 #include "cpu_features.hpp"
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -76,23 +77,7 @@ std::size_t filterScalar(const std::vector<CapsuleConstants>& ks, PointsSoA& p, 
 
 #ifdef DANGERMAP_X86
 
-// For every 8-bit keep mask, the lane indices of the set bits, packed to the front.
-struct PermuteTable {
-  std::uint32_t lanes[256][8];
-};
-
-constexpr PermuteTable makePermuteTable() {
-  PermuteTable t{};
-  for (int m = 0; m < 256; ++m) {
-    int out = 0;
-    for (int b = 0; b < 8; ++b) {
-      if ((m >> b) & 1) t.lanes[m][out++] = static_cast<std::uint32_t>(b);
-    }
-  }
-  return t;
-}
-
-alignas(32) constexpr PermuteTable kPermute = makePermuteTable();
+using detail::kPermute;
 
 // Writes never overtake reads (write <= i), and a block's eight points are in registers before
 // its compacted lanes are stored, so compaction in place is safe. Capsule constants are

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <limits>
 
+#include "compaction_table.hpp"
 #include "cpu_features.hpp"
 
 #if defined(__x86_64__) || defined(__i386__)
@@ -124,23 +125,7 @@ std::size_t cropBlockScalar(const CropConstants& k, const float* x, const float*
 
 #ifdef DANGERMAP_X86
 
-// For every 8-bit keep mask, the lane indices of the set bits, packed to the front.
-struct PermuteTable {
-  std::uint32_t lanes[256][8];
-};
-
-constexpr PermuteTable makePermuteTable() {
-  PermuteTable t{};
-  for (int m = 0; m < 256; ++m) {
-    int out = 0;
-    for (int b = 0; b < 8; ++b) {
-      if ((m >> b) & 1) t.lanes[m][out++] = static_cast<std::uint32_t>(b);
-    }
-  }
-  return t;
-}
-
-alignas(32) constexpr PermuteTable kPermute = makePermuteTable();
+using detail::kPermute;
 
 __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k, const float* x,
                                                           const float* y, const float* z,
