@@ -1,11 +1,13 @@
 #include "ompl_rrt.hpp"
 
 #include <ompl/base/MotionValidator.h>
+#include <ompl/base/PlannerTerminationCondition.h>
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/goals/GoalStates.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/geometric/PathGeometric.h>
 #include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <time.h>
 
 #include <algorithm>
 #include <cmath>
@@ -51,11 +53,25 @@ class CheckerMotionValidator : public ob::MotionValidator {
   int n_;
 };
 
+// Uniform sampling from the run's own seed instead of OMPL's process-wide seed sequence.
+class SeededSampler : public ob::RealVectorStateSampler {
+ public:
+  SeededSampler(const ob::StateSpace* space, std::uint32_t seed) : RealVectorStateSampler(space) {
+    rng_.setLocalSeed(seed == 0 ? 1u : seed);
+  }
+};
+
+double threadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
 }  // namespace
 
 std::optional<std::vector<Eigen::VectorXd>> solveRrtConnect(
     const CollisionChecker& checker, const Eigen::VectorXd& start,
-    const std::vector<Eigen::VectorXd>& goals, double range_rad, double time_s) {
+    const std::vector<Eigen::VectorXd>& goals, const RrtRunSettings& settings) {
   const RobotModel& model = checker.model();
   const int n = model.numJoints();
   auto space = std::make_shared<ob::RealVectorStateSpace>(static_cast<unsigned>(n));
@@ -68,6 +84,9 @@ std::optional<std::vector<Eigen::VectorXd>> solveRrtConnect(
                    std::isfinite(lim.position_max) ? lim.position_max : M_PI);
   }
   space->setBounds(bounds);
+  space->setStateSamplerAllocator([seed = settings.seed](const ob::StateSpace* sp) {
+    return std::make_shared<SeededSampler>(sp, seed);
+  });
   auto si = std::make_shared<ob::SpaceInformation>(space);
   si->setStateValidityChecker(
       [&checker, n](const ob::State* s) { return checker.isFree(toEigen(s, n)); });
@@ -94,10 +113,16 @@ std::optional<std::vector<Eigen::VectorXd>> solveRrtConnect(
   pdef->setGoal(goal_states);
 
   auto planner = std::make_shared<og::RRTConnect>(si);
-  planner->setRange(range_rad);
+  planner->setRange(settings.range_rad);
   planner->setProblemDefinition(pdef);
   planner->setup();
-  const ob::PlannerStatus status = planner->ob::Planner::solve(time_s);
+  ob::PlannerTerminationCondition ptc = ob::timedPlannerTerminationCondition(settings.time_s);
+  if (std::isfinite(settings.cpu_time_s)) {
+    const double cpu_end = threadCpuSeconds() + settings.cpu_time_s;
+    ptc = ob::plannerOrTerminationCondition(
+        ptc, ob::PlannerTerminationCondition([cpu_end] { return threadCpuSeconds() > cpu_end; }));
+  }
+  const ob::PlannerStatus status = planner->solve(ptc);
   if (status != ob::PlannerStatus::EXACT_SOLUTION) return std::nullopt;
   const auto* path = pdef->getSolutionPath()->as<og::PathGeometric>();
   std::vector<Eigen::VectorXd> out;

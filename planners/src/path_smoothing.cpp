@@ -12,13 +12,6 @@ double shortcutPath(std::vector<Eigen::VectorXd>& path, const CollisionChecker& 
   for (std::size_t i = 0; i + 1 < path.size(); ++i)
     total += edge[i] = objective(path[i], path[i + 1]);
 
-  if (path.size() > 2 && checker.motionFree(path.front(), path.back())) {
-    const double direct = objective(path.front(), path.back());
-    if (direct < total) {
-      path = {path.front(), path.back()};
-      return direct;
-    }
-  }
   constexpr double kEps = 1e-9;
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   for (int attempt = 0; attempt < attempts && path.size() > 2; ++attempt) {
@@ -79,6 +72,15 @@ double shortcutPath(std::vector<Eigen::VectorXd>& path, const CollisionChecker& 
     path = std::move(np);
     edge = std::move(ne);
     total += new_part - old_part;
+  }
+  // The direct motion last: tried first, it would replace a detour whose raw RRT path costs
+  // more than the straight motion before shortcuts could make the detour the cheaper one.
+  if (path.size() > 2 && checker.motionFree(path.front(), path.back())) {
+    const double direct = objective(path.front(), path.back());
+    if (direct < total - kEps) {
+      path = {path.front(), path.back()};
+      return direct;
+    }
   }
   return total;
 }

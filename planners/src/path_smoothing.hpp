@@ -14,8 +14,8 @@ namespace dangermap::planners::detail {
 /// Objective of one straight joint motion (e.g. Eq. 4 total or joint length).
 using EdgeObjective = std::function<double(const Eigen::VectorXd&, const Eigen::VectorXd&)>;
 
-/// Shortens `path` in place: first the direct start → goal motion, then `attempts` random
-/// shortcuts between two points on different edges. Each accepted change strictly lowers
+/// Shortens `path` in place: `attempts` random shortcuts between two points on different
+/// edges, then the direct start → goal motion. Each accepted change strictly lowers
 /// Σ_edges objective; returns that sum for the final path.
 double shortcutPath(std::vector<Eigen::VectorXd>& path, const CollisionChecker& checker,
                     const EdgeObjective& objective, int attempts, std::mt19937& rng);

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <deque>
 #include <mutex>
+#include <random>
 #include <sstream>
 
 #include "dangermap/error.hpp"
@@ -98,6 +99,7 @@ struct PredictivePlanner::Impl {
   std::vector<CollisionChecker> avoid_checkers;
   TrajectoryCost cost;
   std::mt19937 rng;
+  std::uint32_t queries = 0;  // plan() calls so far (part of each run's sampler seed)
   engine::Snapshot map_copy;  // for the per-query danger-avoiding checkers
 
   Impl(const RobotModel& m, const engine::MapReader& map, const PlannerConfig& c)
@@ -197,16 +199,23 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
   std::size_t avoid_next = 0;
   std::deque<CollisionChecker> query_avoid;
   std::vector<const CollisionChecker*> query_level(m.avoid_checkers.size(), nullptr);
+  std::vector<int> level_failures(m.avoid_checkers.size(), 0);
+  const std::uint32_t query = m.queries++;
   for (int run = 0;
        static_cast<int>(solutions.size()) < cfg.max_solutions && failures < cfg.planning_attempts;
        ++run) {
     const double left = cfg.planning_time_s - since(t0);
     if (left <= 0.0) break;
     const CollisionChecker* checker = &m.checker;
-    double limit = left;
+    detail::RrtRunSettings run_settings;
+    run_settings.range_rad = cfg.range_rad;
+    run_settings.time_s = left;
+    std::seed_seq seq{cfg.seed, query, static_cast<std::uint32_t>(run)};
+    seq.generate(&run_settings.seed, &run_settings.seed + 1);
     std::vector<Eigen::VectorXd> run_goals = free_goals;
+    std::size_t level = 0;
     if (!solutions.empty() && !m.avoid_checkers.empty() && run % 3 != 0) {
-      const std::size_t level = avoid_next++ % m.avoid_checkers.size();
+      level = avoid_next++ % m.avoid_checkers.size();
       const CollisionChecker* avoid = &m.avoid_checkers[level];
       bool inside = !avoid->isFree(start);
       for (const auto& g : free_goals) inside = inside || !avoid->isFree(g);
@@ -228,14 +237,22 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
       if (!avoid->isFree(start) || g2.empty()) continue;
       checker = avoid;
       run_goals = std::move(g2);
-      limit = std::min(left, cfg.avoid_run_time_s);
+      // CPU time, not wall time: on a loaded machine a danger-avoiding run still searches as
+      // long. Each failure at a level doubles the next run's limit (up to 8×), for ways round
+      // that are narrow, e.g. out of a start or goal inside the danger.
+      run_settings.cpu_time_s =
+          cfg.avoid_run_time_s * static_cast<double>(1 << std::min(level_failures[level], 3));
     }
     const auto tr = Clock::now();
-    auto path = detail::solveRrtConnect(*checker, start, run_goals, cfg.range_rad, limit);
+    auto path = detail::solveRrtConnect(*checker, start, run_goals, run_settings);
     result.planning_s += since(tr);
     if (!path) {
       // A danger-avoiding run may fail where the danger blocks every way round.
-      if (checker == &m.checker) ++failures;
+      if (checker == &m.checker) {
+        ++failures;
+      } else {
+        ++level_failures[level];
+      }
       continue;
     }
     if (solutions.empty()) {

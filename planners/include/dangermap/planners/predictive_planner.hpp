@@ -32,14 +32,19 @@ struct PlannerConfig {
   /// treat voxels with cost >= each level as obstacles (their paths are then judged by
   /// Eq. 4 like any other). Empty: plain runs only.
   std::vector<float> avoid_cost_levels = {0.3f};
-  double avoid_run_time_s = 0.05;      ///< time limit of one danger-avoiding run
+  /// CPU-time limit of one danger-avoiding run (thread CPU time, so that a loaded machine
+  /// does not cut the search short), doubled after each failed run at a level, up to 8×.
+  double avoid_run_time_s = 0.05;
   int shortcut_attempts = 60;          ///< random shortcuts tried per solution
   bool danger_objective = true;        ///< smooth and pick by Eq. 4 (false: by joint path length)
   double position_tolerance_m = 0.01;  ///< Cartesian goals (Table I)
   double orientation_tolerance_rad = 0.1;  ///< Cartesian goals (Table I)
-  std::uint32_t seed = 1;                  ///< shortcut sampling; OMPL: see seedOmpl()
-  CollisionCheckerConfig collision;        ///< hard obstacles: occupied-now voxels
-  TrajectoryCostConfig cost;               ///< Eq. 4 sampling
+  /// Shortcut sampling, and the sampler of every RRT-Connect run (from the seed, the query's
+  /// index on this planner and the run's index), so results do not depend on other OMPL use
+  /// in the process.
+  std::uint32_t seed = 1;
+  CollisionCheckerConfig collision;  ///< hard obstacles: occupied-now voxels
+  TrajectoryCostConfig cost;         ///< Eq. 4 sampling
   /// Throws dangermap::Error naming the bad value.
   void validate() const;
 };
@@ -84,8 +89,8 @@ struct PlanResult {
 
 /// Seeds OMPL's process-wide RNG (ompl::RNG::setSeed). OMPL allows this once per process,
 /// before its first RNG exists; later calls do nothing. The planners call it with their
-/// config seed on construction, so a process that makes the same queries in the same order
-/// gets the same paths.
+/// config seed on construction; their own RRT-Connect runs do not draw from it (they seed
+/// their samplers from PlannerConfig::seed), other OMPL planners in the process do.
 void seedOmpl(std::uint32_t seed);
 
 /// Plans against one map state: occupied-now voxels (and the workcell and the robot itself)
