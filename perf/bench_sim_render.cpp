@@ -107,29 +107,42 @@ std::unique_ptr<dangermap::hw::sim::Workcell> busyWorkcell() {
 }
 
 /// One frame of workcell camera `index` on one thread: pose the robot, carried box and human
-/// at the stamp, commit, render (noise on).
-void workcellFrame(benchmark::State& state, std::size_t index) {
+/// at the stamp, commit, render (noise on). Fixed cameras render as the Workcell does, with
+/// a DepthRenderCache (static scene reused, only the moving solids traced); `full` renders
+/// them without it.
+void workcellFrame(benchmark::State& state, std::size_t index, bool full = false) {
   auto cell = busyWorkcell();
   const auto& camera = cell->cameras()[index];
+  const bool cached = !full && camera.mount_link.empty();
+  dangermap::hw::sim::DepthRenderCache cache;
   tbb::task_arena arena(1);
   dangermap::kernels::Frame frame;
   std::uint64_t k = 0;
   double t = 3.0;
   for (auto _ : state) {
-    t += 1e-3;  // a new stamp every frame: the scene is re-posed each time
+    // A new stamp every frame (the scene is re-posed each time), within the joint history.
+    t = t + 1e-3 < 4.0 ? t + 1e-3 : 3.0;
     arena.execute([&] {
       cell->poseSceneAt(t);
-      camera.model.renderDepth(cell->scene(), cell->cameraPoseAt(index, t), t, k++, frame);
+      if (cached) {
+        camera.model.renderDepth(cell->scene(), cell->cameraPoseAt(index, t), t, k++, frame, cache);
+      } else {
+        camera.model.renderDepth(cell->scene(), cell->cameraPoseAt(index, t), t, k++, frame);
+      }
     });
     benchmark::DoNotOptimize(frame.points.z.data());
   }
-  state.SetLabel(camera.model.name);
+  state.SetLabel(camera.model.name + (cached ? " (cached static scene)" : " (full trace)"));
 }
 
 void BM_WorkcellFrameKinectV2(benchmark::State& state) { workcellFrame(state, 0); }
 void BM_WorkcellFrameKinectV1(benchmark::State& state) { workcellFrame(state, 2); }
 void BM_WorkcellFrameIntelF200Wrist(benchmark::State& state) { workcellFrame(state, 3); }
+void BM_WorkcellFrameKinectV2Full(benchmark::State& state) { workcellFrame(state, 0, true); }
+void BM_WorkcellFrameKinectV1Full(benchmark::State& state) { workcellFrame(state, 2, true); }
 BENCHMARK(BM_WorkcellFrameKinectV2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WorkcellFrameKinectV2Full)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_WorkcellFrameKinectV1Full)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WorkcellFrameKinectV1)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_WorkcellFrameIntelF200Wrist)->Unit(benchmark::kMillisecond);
 

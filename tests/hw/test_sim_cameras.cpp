@@ -261,6 +261,78 @@ TEST(SimCamera, SameSeedSameFrameDifferentSeedDifferentNoise) {
   }
 }
 
+TEST(SimCamera, CachedRendersOfAFixedCameraEqualFullRenders) {
+  // The static solids' depth is reused and only the moving ones are traced: frame for frame
+  // the same as the full render (noise on and off), while the obstacle moves, a static box
+  // is added and a once-static box starts moving.
+  DefaultScene world = defaultScene();
+  const std::vector<RigCamera> rig = paperRig(2);
+  std::vector<DepthRenderCache> caches(3);
+  SolidId late = 0;
+  for (int step = 0; step < 6; ++step) {
+    const double t = 0.7 * step;
+    world.updateScene(t);
+    if (step == 2) {
+      late = world.scene.addBox({0.2, 0.2, 0.2}, at(0.5, 0.0, 0.1));
+      world.scene.commit();
+    }
+    if (step >= 4) {
+      world.scene.setPose(late, at(0.5, 0.1 * step, 0.1));
+      world.scene.commit();
+    }
+    for (int c = 0; c < 3; ++c) {
+      for (const bool noise : {true, false}) {
+        DepthCameraModel model = rig[c].model;
+        model.noise_enabled = noise;
+        kernels::Frame full, cached;
+        model.renderDepth(world.scene, rig[c].T_base_cam, t, step, full);
+        model.renderDepth(world.scene, rig[c].T_base_cam, t, step, cached, caches[c]);
+        EXPECT_TRUE(bitIdentical(full, cached)) << model.name << " step " << step;
+        EXPECT_EQ(cached.stamp_s, t);
+        EXPECT_TRUE(cached.T_base_cam.isApprox(rig[c].T_base_cam));
+      }
+    }
+  }
+  // Rebuilt for the first frame, the added box and the box that began to move only.
+  for (const DepthRenderCache& cache : caches) EXPECT_EQ(cache.rebuilds(), 3u);
+  // Another pose rebuilds (and still agrees).
+  kernels::Frame full, cached;
+  const Eigen::Isometry3d moved = lookAt({1.8, 0.4, 1.0}, {0.3, 0.0, 0.2});
+  rig[0].model.renderDepth(world.scene, moved, 9.0, 1, full);
+  rig[0].model.renderDepth(world.scene, moved, 9.0, 1, cached, caches[0]);
+  EXPECT_TRUE(bitIdentical(full, cached));
+  EXPECT_EQ(caches[0].rebuilds(), 4u);
+}
+
+TEST(SimCamera, ViewCoveredNearerThanMinRangeIsAllInvalid) {
+  // A box filling the view 4 cm in front of a camera whose range starts at 0.2 m: every
+  // pixel is invalid, as when the carried object fills the wrist camera's view; a box that
+  // leaves a corner of the view free does not take the shortcut and keeps its far pixels.
+  for (const DepthCameraModel& model : {intelF200(3), kinectV2(3), kinectV1(3)}) {
+    Scene scene;
+    // The floor in the middle of the camera's range.
+    const double floor_z = 1.0 - 0.5 * (model.camera.min_range_m + model.camera.max_range_m);
+    scene.addPlane(20.0, 20.0, at(0.0, 0.0, floor_z));
+    const SolidId box = scene.addBox({3.0, 3.0, 0.02}, at(0.0, 0.0, 0.95));
+    scene.commit();
+    const Eigen::Isometry3d T_base_cam = lookAt({0, 0, 1.0}, {0, 0, 0}, {1, 0, 0});
+    kernels::Frame frame, reference;
+    model.renderDepth(scene, T_base_cam, 0.0, 4, frame);
+    model.renderDepthReference(scene, T_base_cam, 0.0, 4, reference);
+    EXPECT_EQ(countValid(frame), 0u) << model.name;
+    EXPECT_EQ(countValid(reference), 0u) << model.name;
+    EXPECT_EQ(frame.points.size(),
+              static_cast<std::size_t>(model.camera.width) * model.camera.height);
+    // Shifted so that half of the view sees the floor.
+    scene.setPose(box, at(1.5, 0.0, 0.95));
+    scene.commit();
+    model.renderDepth(scene, T_base_cam, 0.0, 4, frame);
+    model.renderDepthReference(scene, T_base_cam, 0.0, 4, reference);
+    EXPECT_GT(countValid(frame), frame.points.size() / 10) << model.name;
+    EXPECT_TRUE(bitIdentical(frame, reference)) << model.name;
+  }
+}
+
 TEST(SimCamera, ConcurrentRendersOfOneSceneAgree) {
   DefaultScene world = defaultScene();
   world.updateScene(2.0);

@@ -45,6 +45,171 @@ void checkPose(const Eigen::Isometry3d& T, const char* what) {
   }
 }
 
+/// Base-frame ray direction of pixel (u, v) = column term(u) + row term(v) per axis, padded
+/// to whole 4×4 tiles by repeating the last column and row. Every render path builds its
+/// directions from these tables, so all of them intersect the very same rays.
+struct RayDirections {
+  std::vector<double> col[3];
+  std::vector<double> row[3];
+
+  RayDirections(const Eigen::Matrix3d& R, const PixelRays& rays, int width, int height) {
+    const int tiles_x = (width + kTile - 1) / kTile;
+    const int tiles_y = (height + kTile - 1) / kTile;
+    for (int k = 0; k < 3; ++k) {
+      col[k].resize(static_cast<std::size_t>(tiles_x) * kTile);
+      row[k].resize(static_cast<std::size_t>(tiles_y) * kTile);
+      for (int u = 0; u < tiles_x * kTile; ++u) {
+        col[k][u] = R(k, 0) * rays.ru[std::min(u, width - 1)];
+      }
+      for (int v = 0; v < tiles_y * kTile; ++v) {
+        row[k][v] = R(k, 1) * rays.rv[std::min(v, height - 1)] + R(k, 2);
+      }
+    }
+  }
+
+  Eigen::Vector3d at(int u, int v) const {
+    return {col[0][u] + row[0][v], col[1][u] + row[1][v], col[2][u] + row[2][v]};
+  }
+};
+
+/// Whether the origin `ol` (in the solid's frame) lies outside the closed solid.
+bool originOutside(const detail::SolidGeometry& s, const Eigen::Vector3d& ol) {
+  switch (s.kind) {
+    case SolidKind::kBox:
+      return (ol.cwiseAbs() - s.shape).maxCoeff() > 0.0;
+    case SolidKind::kSphere:
+      return ol.norm() > s.shape.x();
+    case SolidKind::kCapsule: {
+      const double z = std::clamp(ol.z(), -s.shape.y(), s.shape.y());
+      return (ol - Eigen::Vector3d(0.0, 0.0, z)).norm() > s.shape.x();
+    }
+    case SolidKind::kPlane:
+      return ol.z() != 0.0;
+  }
+  return false;
+}
+
+/// The largest true depth that every render of model `m` turns into an invalid pixel: the
+/// worst-case noise (the draws reach ±6.3σ; 7σ is used) and the rounding of the disparity
+/// quantisation (at most half a step) still leave it below the minimum range. −1 if none.
+double surelyInvalidDepth(const DepthCameraModel& m) {
+  const double z_lo = m.camera.min_range_m;
+  const DepthNoise& n = m.noise;
+  const bool quantise =
+      m.noise_enabled && n.kind == DepthNoiseKind::kStructuredLight && n.disparity_step_px > 0.0;
+  const double bf_steps = quantise ? n.baseline_m * m.camera.fx / n.disparity_step_px : 0.0;
+  // Bisection on the monotone worst case z → z + 7σ(z) → z / (1 − z / (2·bf_steps)).
+  auto worst = [&](double z) {
+    double w = m.noise_enabled ? z + 7.0 * n.sigmaAt(z) : z;
+    if (quantise) w = w < bf_steps ? w / (1.0 - 0.5 * w / bf_steps) : kInf;
+    return w;
+  };
+  if (!(worst(0.0) < z_lo)) return -1.0;
+  double lo = 0.0, hi = z_lo;
+  for (int i = 0; i < 60; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (worst(mid) < z_lo ? lo : hi) = mid;
+  }
+  return lo * (1.0 - 1e-9);
+}
+
+/// Whether one convex solid of the scene covers the whole view nearer than `z_cut`: the
+/// rays of the four corner pixels all enter it (from outside) no deeper than `z_cut`. The
+/// hull of the four entry points lies in the solid and every pixel ray between the corners
+/// crosses that hull, so every pixel's first hit is at most that deep.
+bool viewCoveredNearerThan(const detail::SceneImpl& scene, const Eigen::Isometry3d& T_base_cam,
+                           const RayDirections& dirs, int width, int height, double z_cut) {
+  if (!(z_cut > 0.0)) return false;
+  const Eigen::Vector3d o = T_base_cam.translation();
+  const int us[4] = {0, width - 1, 0, width - 1};
+  const int vs[4] = {0, 0, height - 1, height - 1};
+  for (std::size_t id = 0; id < scene.committed_count; ++id) {
+    const detail::SolidGeometry& s = scene.solids[id].committed;
+    const Eigen::Vector3d ol = detail::toSolidFrame(s, o);
+    if (!originOutside(s, ol)) continue;
+    bool covers = true;
+    for (int c = 0; c < 4 && covers; ++c) {
+      const Eigen::Vector3d dl = detail::directionToSolidFrame(s, dirs.at(us[c], vs[c]));
+      covers = detail::intersectSolidLocal(s, ol, dl, 0.0, z_cut) <= z_cut;
+    }
+    if (covers) return true;
+  }
+  return false;
+}
+
+/// An all-invalid frame.
+void fillInvalid(kernels::PointsSoA& points) {
+  std::fill(points.x.begin(), points.x.end(), kNaN);
+  std::fill(points.y.begin(), points.y.end(), kNaN);
+  std::fill(points.z.begin(), points.z.end(), kNaN);
+}
+
+/// Depth of every pixel against the solids for which `use(id)` holds, brute force, rows in
+/// parallel: the first hit below `t_far` (+inf for none), with the Embree callbacks'
+/// arithmetic and acceptance (a hit must lie strictly before the best so far).
+template <typename Use>
+void traceDepthOfSolids(const detail::SceneImpl& scene, const Eigen::Vector3d& o,
+                        const RayDirections& dirs, int width, int height, double t_far, Use use,
+                        double* depth) {
+  std::vector<std::size_t> ids;
+  std::vector<Eigen::Vector3d> origin_local;
+  for (std::size_t id = 0; id < scene.committed_count; ++id) {
+    if (!use(id)) continue;
+    ids.push_back(id);
+    origin_local.push_back(detail::toSolidFrame(scene.solids[id].committed, o));
+  }
+  tbb::parallel_for(tbb::blocked_range<int>(0, height, 4), [&](const tbb::blocked_range<int>& r) {
+    for (int v = r.begin(); v != r.end(); ++v) {
+      double* out = depth + static_cast<std::size_t>(v) * width;
+      for (int u = 0; u < width; ++u) {
+        const Eigen::Vector3d d = dirs.at(u, v);
+        double best = t_far;
+        bool hit = false;
+        for (std::size_t j = 0; j < ids.size(); ++j) {
+          const detail::SolidGeometry& s = scene.solids[ids[j]].committed;
+          const double t = detail::intersectSolidLocal(
+              s, origin_local[j], detail::directionToSolidFrame(s, d), 0.0, best);
+          if (t < best) {
+            best = t;
+            hit = true;
+          }
+        }
+        out[u] = hit ? best : kInf;
+      }
+    }
+  });
+}
+
+/// Image rectangle [u0, u1] × [v0, v1] that holds every pixel whose ray can meet a solid
+/// with base-frame bounds `box` (the projected corners, one pixel of margin), or false when
+/// it is off the image. A box reaching behind the image plane takes the whole image.
+bool projectedRect(const Eigen::AlignedBox3d& box, const Eigen::Isometry3d& T_cam_base,
+                   const kernels::CameraModel& c, int rect[4]) {
+  double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d q =
+        T_cam_base * box.corner(static_cast<Eigen::AlignedBox3d::CornerType>(corner));
+    if (!(q.z() > 1e-6)) {
+      rect[0] = 0;
+      rect[1] = c.width - 1;
+      rect[2] = 0;
+      rect[3] = c.height - 1;
+      return true;
+    }
+    const double u = c.fx * q.x() / q.z() + c.cx;
+    const double v = c.fy * q.y() / q.z() + c.cy;
+    umin = std::min(umin, u);
+    umax = std::max(umax, u);
+    vmin = std::min(vmin, v);
+    vmax = std::max(vmax, v);
+  }
+  rect[0] = static_cast<int>(std::max(0.0, std::floor(umin) - 1.0));
+  rect[1] = static_cast<int>(std::min(c.width - 1.0, std::ceil(umax) + 1.0));
+  rect[2] = static_cast<int>(std::max(0.0, std::floor(vmin) - 1.0));
+  rect[3] = static_cast<int>(std::min(c.height - 1.0, std::ceil(vmax) + 1.0));
+  return rect[0] <= rect[1] && rect[2] <= rect[3];
+}
+
 /// Pass 1 with Embree: exact true depth (+inf for no surface within `t_far`) of every
 /// pixel, 16-ray packets over 4×4 tiles, tile rows in parallel. The callbacks intersect the
 /// exact double rays (see ExactRayContext), so depths match the brute-force reference.
@@ -58,17 +223,9 @@ void traceDepthEmbree(const detail::SceneImpl& scene, const Eigen::Isometry3d& T
   }
   const int tiles_x = (width + kTile - 1) / kTile;
   const int tiles_y = (height + kTile - 1) / kTile;
-  // Base-frame ray direction of pixel (u, v) = column term(u) + row term(v), padded to whole
-  // tiles by repeating the last column and row.
-  std::vector<double> col[3], row[3];
-  for (int k = 0; k < 3; ++k) {
-    col[k].resize(static_cast<std::size_t>(tiles_x) * kTile);
-    row[k].resize(static_cast<std::size_t>(tiles_y) * kTile);
-    for (int u = 0; u < tiles_x * kTile; ++u) col[k][u] = R(k, 0) * rays.ru[std::min(u, width - 1)];
-    for (int v = 0; v < tiles_y * kTile; ++v) {
-      row[k][v] = R(k, 1) * rays.rv[std::min(v, height - 1)] + R(k, 2);
-    }
-  }
+  const RayDirections dirs(R, rays, width, height);
+  const std::vector<double>* col = dirs.col;
+  const std::vector<double>* row = dirs.row;
   tbb::parallel_for(tbb::blocked_range<int>(0, tiles_y), [&](const tbb::blocked_range<int>& r) {
     alignas(64) double dir[3][16];
     alignas(64) double t_exact[16];
@@ -253,6 +410,24 @@ void prepareFrame(const DepthCameraModel& m, const Eigen::Isometry3d& T_base_cam
 
 }  // namespace
 
+struct DepthRenderCache::State {
+  std::uint64_t scene_serial = 0;
+  std::uint64_t static_version = 0;
+  Eigen::Matrix4d T = Eigen::Matrix4d::Constant(std::numeric_limits<double>::quiet_NaN());
+  int width = 0;
+  int height = 0;
+  double fx = 0.0, fy = 0.0, cx = 0.0, cy = 0.0, t_far = 0.0;
+  std::vector<double> static_depth;  ///< first hits of the static solids, +inf for none
+  std::vector<double> depth;         ///< the frame's true depths (scratch)
+  std::size_t rebuilds = 0;
+};
+
+DepthRenderCache::DepthRenderCache() : state_(std::make_unique<State>()) {}
+DepthRenderCache::~DepthRenderCache() = default;
+DepthRenderCache::DepthRenderCache(DepthRenderCache&&) noexcept = default;
+DepthRenderCache& DepthRenderCache::operator=(DepthRenderCache&&) noexcept = default;
+std::size_t DepthRenderCache::rebuilds() const noexcept { return state_->rebuilds; }
+
 void DepthCameraModel::validate() const {
   const kernels::CameraModel& c = camera;
   if (c.width <= 0 || c.height <= 0) {
@@ -305,13 +480,99 @@ void DepthCameraModel::renderDepth(const Scene& scene, const Eigen::Isometry3d& 
   const int w = camera.width;
   const int h = camera.height;
   const PixelRays rays(camera);
+  prepareFrame(*this, T_base_cam, stamp_s, out);
+  if (viewCoveredNearerThan(scene.impl(), T_base_cam,
+                            RayDirections(T_base_cam.linear(), rays, w, h), w, h,
+                            surelyInvalidDepth(*this))) {
+    fillInvalid(out.points);
+    return;
+  }
   // Every entry is written by pass 1; no need to zero it first.
   const std::unique_ptr<double[]> depth(new double[static_cast<std::size_t>(w) * h]);
   traceDepthEmbree(scene.impl(), T_base_cam, rays, w, h, traceLimit(*this), depth.get());
-  prepareFrame(*this, T_base_cam, stamp_s, out);
   const std::uint64_t key = detail::frameNoiseKey(seed, frame_index);
   tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
     shadeRows(*this, rays, depth.get(), key, r.begin(), r.end(), out.points);
+  });
+}
+
+void DepthCameraModel::renderDepth(const Scene& scene, const Eigen::Isometry3d& T_base_cam,
+                                   double stamp_s, std::uint64_t frame_index, kernels::Frame& out,
+                                   DepthRenderCache& cache) const {
+  validate();
+  checkPose(T_base_cam, "DepthCameraModel::renderDepth");
+  const int w = camera.width;
+  const int h = camera.height;
+  const std::size_t n = static_cast<std::size_t>(w) * h;
+  const detail::SceneImpl& impl = scene.impl();
+  const PixelRays rays(camera);
+  const RayDirections dirs(T_base_cam.linear(), rays, w, h);
+  prepareFrame(*this, T_base_cam, stamp_s, out);
+  if (viewCoveredNearerThan(impl, T_base_cam, dirs, w, h, surelyInvalidDepth(*this))) {
+    fillInvalid(out.points);
+    return;
+  }
+  const double t_far = traceLimit(*this);
+  const Eigen::Vector3d o = T_base_cam.translation();
+  DepthRenderCache::State& c = *cache.state_;
+  const bool same = c.scene_serial == impl.scene_serial &&
+                    c.static_version == impl.static_version && c.T == T_base_cam.matrix() &&
+                    c.width == w && c.height == h && c.fx == camera.fx && c.fy == camera.fy &&
+                    c.cx == camera.cx && c.cy == camera.cy && c.t_far == t_far &&
+                    c.static_depth.size() == n;
+  if (!same) {
+    c.static_depth.resize(n);
+    traceDepthOfSolids(
+        impl, o, dirs, w, h, t_far, [&](std::size_t id) { return !impl.solids[id].moving; },
+        c.static_depth.data());
+    c.scene_serial = impl.scene_serial;
+    c.static_version = impl.static_version;
+    c.T = T_base_cam.matrix();
+    c.width = w;
+    c.height = h;
+    c.fx = camera.fx;
+    c.fy = camera.fy;
+    c.cx = camera.cx;
+    c.cy = camera.cy;
+    c.t_far = t_far;
+    ++c.rebuilds;
+  }
+  c.depth = c.static_depth;
+  // The moving solids, each over the pixels its bounds project to. The first hit is the
+  // nearest over all solids whatever the order they are tried in, so the result is the
+  // full trace's to the bit.
+  const Eigen::Isometry3d T_cam_base = T_base_cam.inverse();
+  struct Moving {
+    std::size_t id;
+    Eigen::Vector3d origin_local;
+    int rect[4];
+  };
+  std::vector<Moving> moving;
+  for (std::size_t id = 0; id < impl.committed_count; ++id) {
+    const detail::SolidGeometry& s = impl.solids[id].committed;
+    if (!impl.solids[id].moving) continue;
+    Moving m{id, detail::toSolidFrame(s, o), {0, 0, 0, 0}};
+    if (projectedRect(detail::solidBounds(s), T_cam_base, camera, m.rect)) moving.push_back(m);
+  }
+  double* depth = c.depth.data();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 4), [&](const tbb::blocked_range<int>& r) {
+    for (int v = r.begin(); v != r.end(); ++v) {
+      double* row = depth + static_cast<std::size_t>(v) * w;
+      for (const Moving& m : moving) {
+        if (v < m.rect[2] || v > m.rect[3]) continue;
+        const detail::SolidGeometry& s = impl.solids[m.id].committed;
+        for (int u = m.rect[0]; u <= m.rect[1]; ++u) {
+          const double limit = row[u] < kInf ? row[u] : t_far;
+          const double t = detail::intersectSolidLocal(
+              s, m.origin_local, detail::directionToSolidFrame(s, dirs.at(u, v)), 0.0, limit);
+          if (t < limit) row[u] = t;
+        }
+      }
+    }
+  });
+  const std::uint64_t key = detail::frameNoiseKey(seed, frame_index);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](const tbb::blocked_range<int>& r) {
+    shadeRows(*this, rays, depth, key, r.begin(), r.end(), out.points);
   });
 }
 

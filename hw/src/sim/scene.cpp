@@ -1,5 +1,6 @@
 #include "dangermap/hw/sim/scene.hpp"
 
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -188,6 +189,8 @@ Eigen::Isometry3d segmentPose(const Eigen::Vector3d& a_base, const Eigen::Vector
 }
 
 Scene::Scene() : impl_(std::make_unique<SceneImpl>()) {
+  static std::atomic<std::uint64_t> next_serial{1};
+  impl_->scene_serial = next_serial.fetch_add(1, std::memory_order_relaxed);
   impl_->device = rtcNewDevice(nullptr);
   if (impl_->device == nullptr) {
     throw makeError("Scene: rtcNewDevice failed (Embree error ",
@@ -298,6 +301,14 @@ void Scene::commit() {
   for (std::size_t id = 0; id < impl_->solids.size(); ++id) {
     SolidRecord& record = impl_->solids[id];
     if (!record.dirty) continue;
+    // A solid committed before and posed again is dynamic from now on; a new solid is
+    // static until it moves. Either way the static set changes.
+    if (!record.attached) {
+      ++impl_->static_version;
+    } else if (!record.moving) {
+      record.moving = true;
+      ++impl_->static_version;
+    }
     applyPose(record.committed, record.pending_pose);
     if (record.geometry == nullptr) {
       RTCGeometry g = rtcNewGeometry(impl_->device, RTC_GEOMETRY_TYPE_USER);

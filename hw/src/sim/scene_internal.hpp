@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <deque>
 #include <limits>
 #include <string>
@@ -204,6 +205,9 @@ struct SolidRecord {
   Eigen::Isometry3d pending_pose = Eigen::Isometry3d::Identity();
   bool dirty = true;
   bool attached = false;
+  /// Moved after its first commit: renderers treat it as dynamic from then on (a static
+  /// solid keeps its first committed pose for ever).
+  bool moving = false;
   RTCGeometry geometry = nullptr;
 };
 
@@ -214,6 +218,12 @@ struct SceneImpl {
   RTCScene scene = nullptr;
   std::deque<SolidRecord> solids;
   std::size_t committed_count = 0;  ///< solids [0, committed_count) are in the BVH
+  /// Changes whenever the committed set of static solids (never moved since their first
+  /// commit) changes: a static solid added, or a solid moved for the first time. Renderers
+  /// key their caches of the static scene on it together with `scene_serial`.
+  std::uint64_t static_version = 0;
+  /// Distinguishes scenes (a cache must not mistake one scene for another at one address).
+  std::uint64_t scene_serial = 0;
   bool pending = false;
   std::string device_error;  ///< last Embree error message, empty when none
 

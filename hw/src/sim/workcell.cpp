@@ -147,6 +147,7 @@ Workcell::Workcell(WorkcellConfig config, Scenario scenario)
     camera_links_.push_back(link);
   }
   next_frame_.assign(cameras_.size(), 0);
+  render_caches_.resize(cameras_.size());
   for (const AttachedBox& b : scenario_.attached_boxes) {
     const int link = robot_.linkIndex(b.link);
     if (link < 0) {
@@ -284,7 +285,13 @@ void Workcell::renderUntil(double t_end_s, std::vector<kernels::Frame>* frames) 
     }
     const WorkcellCamera& cam = cameras_[p.camera];
     kernels::Frame& f = (*frames)[i];
-    cam.model.renderDepth(scene_, cameraPoseAt(p.camera, p.stamp_s), p.stamp_s, p.index, f);
+    if (camera_links_[p.camera] < 0) {
+      // A fixed camera: only the moving solids are traced; same frame to the bit.
+      cam.model.renderDepth(scene_, cam.T_base_cam, p.stamp_s, p.index, f,
+                            render_caches_[p.camera]);
+    } else {
+      cam.model.renderDepth(scene_, cameraPoseAt(p.camera, p.stamp_s), p.stamp_s, p.index, f);
+    }
     f.camera_id = cam.id;
   }
   stats_.frames = pending.size();

@@ -6,7 +6,9 @@
 /// frame never depends on the number of threads that rendered it.
 
 #include <Eigen/Geometry>
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "dangermap/hw/sim/scene.hpp"
@@ -46,6 +48,30 @@ struct DepthNoise {
   }
 };
 
+/// What the renders of one fixed camera reuse from frame to frame: the depth image of the
+/// scene's static solids (those never posed again after their first commit: floor, table,
+/// wall, fixtures), kept while the camera pose, the intrinsics, the range and the static
+/// solids stay the same. Pass one cache per camera to `DepthCameraModel::renderDepth`; a
+/// cache serves one render at a time (not thread-safe). Moving cameras gain nothing from it.
+class DepthRenderCache {
+ public:
+  DepthRenderCache();
+  ~DepthRenderCache();
+  DepthRenderCache(DepthRenderCache&&) noexcept;
+  DepthRenderCache& operator=(DepthRenderCache&&) noexcept;
+  DepthRenderCache(const DepthRenderCache&) = delete;
+  DepthRenderCache& operator=(const DepthRenderCache&) = delete;
+
+  /// Times the static depth image was computed (for tests and benchmarks).
+  std::size_t rebuilds() const noexcept;
+
+  struct State;  ///< private to the renderer
+
+ private:
+  friend struct DepthCameraModel;
+  std::unique_ptr<State> state_;
+};
+
 /// A simulated depth camera: intrinsics, range, rate and noise. An aggregate with
 /// defaults; `validate()` throws Error naming the bad value. Rendering is const and
 /// thread-safe (any number of concurrent renders of one model and one committed scene).
@@ -65,12 +91,23 @@ struct DepthCameraModel {
   /// `T_base_cam` (camera optical frame x right, y down, z forward → robot base frame).
   /// `out` gets width×height camera-frame points in row-major pixel order, pixel (u, v)
   /// being ((u − cx)·z/fx, (v − cy)·z/fy, z); pixels with no surface or a depth outside
-  /// [min_range_m, max_range_m] are NaN. Also sets `organised`, `camera`, `T_base_cam` and
+  /// [min_range_m, max_range_m] are NaN. A view entirely covered by one solid nearer than
+  /// the minimum range (even after the worst-case noise) is all NaN, found from the rays of
+  /// the four corner pixels alone (the solid is convex, so it covers every pixel in between).
+  /// Also sets `organised`, `camera`, `T_base_cam` and
   /// `stamp_s` (seconds, copied); `camera_id` is left for the caller. `frame_index` keys
   /// the noise. One ray per pixel through Embree (16-ray packets over 4×4 tiles), parallel
   /// over tile rows in the caller's TBB arena. Throws Error for an invalid model or pose.
   void renderDepth(const Scene& scene, const Eigen::Isometry3d& T_base_cam, double stamp_s,
                    std::uint64_t frame_index, kernels::Frame& out) const;
+
+  /// The same frame, bit for bit, reusing `cache`: the static solids' depth image is
+  /// computed once per pose (and again when the static solids change), and each frame casts
+  /// rays only against the moving solids, only for the pixels inside the image rectangles
+  /// their bounds project to. For fixed cameras; a moving camera rebuilds the cache every
+  /// frame (correct, slower than the overload above).
+  void renderDepth(const Scene& scene, const Eigen::Isometry3d& T_base_cam, double stamp_s,
+                   std::uint64_t frame_index, kernels::Frame& out, DepthRenderCache& cache) const;
 
   /// The same frame computed serially with the brute-force `Scene::intersectReference`
   /// and no Embree: the plain reference `renderDepth` is tested against.

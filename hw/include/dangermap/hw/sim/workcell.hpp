@@ -193,6 +193,8 @@ class Workcell {
   std::unique_ptr<Ur5Controller> controller_;  ///< built last: its distance model uses the rest
   std::deque<HistorySample> history_;
   std::vector<std::uint64_t> next_frame_;
+  /// Per camera: the fixed cameras' static-scene depth, reused from frame to frame.
+  std::vector<DepthRenderCache> render_caches_;
   double last_render_t_;
   WorkcellStepStats stats_;
   // Scratch of distanceAt (the controller calls it once per cycle).
