@@ -106,6 +106,8 @@ void CollisionCheckerConfig::validate() const {
   std::ostringstream s;
   if (!(padding_m >= 0.0 && padding_m < 1.0)) {
     s << "CollisionCheckerConfig: padding_m must be in [0, 1), got " << padding_m;
+  } else if (!(map_clearance_m >= 0.0 && map_clearance_m < 1.0)) {
+    s << "CollisionCheckerConfig: map_clearance_m must be in [0, 1), got " << map_clearance_m;
   } else if (!(fast_margin_m >= 0.0 && fast_margin_m < 0.1)) {
     s << "CollisionCheckerConfig: fast_margin_m must be in [0, 0.1), got " << fast_margin_m;
   } else if (!(motion_step_fraction > 0.0 && motion_step_fraction <= 1.0)) {
@@ -157,6 +159,7 @@ struct CollisionChecker::Impl {
   mutable std::once_flag fcl_once;
   mutable std::shared_ptr<fcl::OcTreed> fcl_tree;
   std::vector<std::shared_ptr<fcl::Capsuled>> fcl_capsules;
+  std::vector<std::shared_ptr<fcl::Capsuled>> fcl_map_capsules;  // + map_clearance_m
 
   Impl(const RobotModel& m, const CollisionCheckerConfig& c)
       : model(&m), config(c), sweep(m, c.padding_m), bodies(sweep.capsuleBodies()) {}
@@ -229,7 +232,8 @@ struct CollisionChecker::Impl {
       }
     }
     if (!obstacle_keys.empty()) {
-      for (const auto& c : caps) {
+      for (kernels::CapsuleD c : caps) {
+        c.radius += config.map_clearance_m;
         if (capsuleHitsMapFast(c)) return Contact::kMap;
       }
     }
@@ -279,7 +283,8 @@ struct CollisionChecker::Impl {
     }
     if (!obstacle_keys.empty()) {
       const fcl::CollisionObjectd octree(fcl_tree, fcl::Transform3d::Identity());
-      for (const auto& o : objects) {
+      for (std::size_t i = 0; i < caps.size(); ++i) {
+        const fcl::CollisionObjectd o(fcl_map_capsules[i], capsuleTransform(caps[i]));
         if (collides(o, octree)) return Contact::kMap;
       }
     }
@@ -307,7 +312,7 @@ CollisionChecker::CollisionChecker(const RobotModel& model, const engine::MapRea
         std::max(reach, chain[static_cast<std::size_t>(lc.link)] +
                             std::max(lc.capsule.a.norm(), lc.capsule.b.norm()) + lc.capsule.radius);
   }
-  reach += config.padding_m + config.fast_margin_m + 2.0 * res;
+  reach += config.padding_m + config.map_clearance_m + config.fast_margin_m + 2.0 * res;
   m.region = detail::VoxelRegion(reach, res);
 
   // Obstacle voxels.
@@ -339,6 +344,9 @@ CollisionChecker::CollisionChecker(const RobotModel& model, const engine::MapRea
 
   // FCL geometry of every capsule (constant in its link frame).
   for (const LinkCapsule& lc : model.collisionModel()) {
+    m.fcl_map_capsules.push_back(std::make_shared<fcl::Capsuled>(
+        lc.capsule.radius + config.padding_m + config.map_clearance_m,
+        (lc.capsule.b - lc.capsule.a).norm()));
     m.fcl_capsules.push_back(std::make_shared<fcl::Capsuled>(lc.capsule.radius + config.padding_m,
                                                              (lc.capsule.b - lc.capsule.a).norm()));
   }

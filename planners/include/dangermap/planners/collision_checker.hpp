@@ -20,6 +20,9 @@ namespace dangermap::planners {
 /// What counts as an obstacle and how closely motions are checked.
 struct CollisionCheckerConfig {
   double padding_m = 0.0;  ///< added to every capsule radius (both paths)
+  /// Further radius against the obstacle voxels only (not the table, floor or the robot
+  /// itself): the clearance a path keeps from obstacles (both paths).
+  double map_clearance_m = 0.0;
   /// Voxels occupied now (`MapReader::isOccupiedNow` at the map's newest stamp) are obstacles.
   bool occupied_now_obstacles = true;
   /// Voxels with cost >= this are obstacles as well (danger-avoiding checks); > 1 disables.

@@ -1,0 +1,470 @@
+// The supervisor: execution to a goal, the fail-safe paths (lost robot state, stale map,
+// planner failure), the blocked-remainder replan, the reflex's back-track and escape, and
+// determinism. The robot is a plain kinematic integrator of the commands (speed-limited,
+// acceleration-limited), the map a synthetic DangerMap published every camera period.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <tuple>
+
+#include "dangermap/engine/danger_map.hpp"
+#include "dangermap/error.hpp"
+#include "dangermap/kernels/capsules.hpp"
+#include "dangermap/planners/collision_checker.hpp"
+#include "dangermap/planners/supervisor.hpp"
+#include "planners_test_support.hpp"
+#include "planning_scene_support.hpp"
+
+namespace dangermap::planners {
+namespace {
+
+constexpr double kDt = 0.002;            // 500 Hz
+constexpr double kMapPeriod = 1.0 / 30;  // one camera
+
+// Integrates speedj/stopj commands with the command's acceleration on the leading axis.
+struct KinematicArm {
+  Eigen::VectorXd q, qd;
+  void apply(const SupervisorCommand& c) {
+    const Eigen::VectorXd target = c.stop ? Eigen::VectorXd::Zero(q.size()) : c.qd;
+    const Eigen::VectorXd dv = target - qd;
+    const double lead = dv.cwiseAbs().maxCoeff();
+    const double max_dv = c.acceleration * kDt;
+    qd += lead > max_dv ? Eigen::VectorXd(dv * (max_dv / lead)) : dv;
+    q += qd * kDt;
+  }
+};
+
+class SupervisorTest : public ::testing::Test {
+ protected:
+  SupervisorTest()
+      : model_(RobotModel::fromFile(test::ur5UrdfPath())),
+        map_(std::make_unique<engine::DangerMap>(engine::MapConfig{})) {
+    q_start_.resize(6);
+    q_start_ << -0.6, -1.6, 1.6, -1.6, -1.57, 0.0;
+    q_goal_.resize(6);
+    q_goal_ << 0.6, -1.6, 1.6, -1.6, -1.57, 0.0;
+    arm_.q = q_start_;
+    arm_.qd = Eigen::VectorXd::Zero(6);
+  }
+
+  static SupervisorConfig config(PlannerKind kind = PlannerKind::kPredictive) {
+    SupervisorConfig c;
+    c.planner = kind;
+    c.planning.seed = 7;
+    return c;
+  }
+
+  // One map update (camera 0 at `t`, occupied voxels `occupied`) published to `sup`.
+  void publish(Supervisor& sup, double t, const std::vector<kernels::VoxelKey>& occupied = {}) {
+    engine::FrameUpdate u;
+    u.camera_id = 0;
+    u.stamp_s = t;
+    u.occupied = occupied;
+    map_->apply(u);
+    sup.onMap(map_->publish());
+  }
+
+  // Back to t = 0 with the arm at the start and an empty map.
+  void reset() {
+    map_ = std::make_unique<engine::DangerMap>(engine::MapConfig{});
+    arm_.q = q_start_;
+    arm_.qd = Eigen::VectorXd::Zero(6);
+    t_ = 0.0;
+    next_map_ = 0.0;
+  }
+
+  RobotFeedback feedback(double t) const {
+    RobotFeedback fb;
+    fb.valid = true;
+    fb.stamp_s = t;
+    fb.q = arm_.q;
+    fb.qd = arm_.qd;
+    return fb;
+  }
+
+  // Runs cycles from t_ to t_end with maps every camera period (if `maps`) and feedback;
+  // `occupied(t)` gives the voxels occupied at t. Stops early when `until` holds.
+  template <typename Occupied, typename Until>
+  void run(Supervisor& sup, double t_end, bool maps, Occupied occupied, Until until) {
+    while (t_ < t_end && !until()) {
+      if (maps && t_ >= next_map_) {
+        publish(sup, t_, occupied(t_));
+        next_map_ += kMapPeriod;
+      }
+      last_ = sup.tick(t_, feedback(t_));
+      arm_.apply(last_);
+      t_ += kDt;
+    }
+  }
+  void run(Supervisor& sup, double t_end, bool maps = true) {
+    run(
+        sup, t_end, maps, [](double) { return std::vector<kernels::VoxelKey>{}; },
+        [] { return false; });
+  }
+  void runToIdle(Supervisor& sup, double t_end) {
+    run(
+        sup, t_end, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
+        [&] { return sup.state() == SupervisorState::kIdle; });
+  }
+
+  std::vector<kernels::VoxelKey> boxKeys(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+    std::vector<kernels::VoxelKey> keys;
+    test::forEachVoxelIn(*map_, lo, hi, [&](const kernels::VoxelKey& k) { keys.push_back(k); });
+    return keys;
+  }
+
+  static bool sawTransition(const Supervisor& sup, SupervisorState to) {
+    for (const auto& e : sup.events()) {
+      if (e.to == to) return true;
+    }
+    return false;
+  }
+
+  RobotModel model_;
+  std::unique_ptr<engine::DangerMap> map_;
+  Eigen::VectorXd q_start_, q_goal_;
+  KinematicArm arm_;
+  SupervisorCommand last_;
+  double t_ = 0.0;
+  double next_map_ = 0.0;
+};
+
+TEST(SupervisorPieces, BacktrackPathCoversTheFractionBackwards) {
+  std::vector<Eigen::VectorXd> executed;
+  for (int i = 0; i <= 10; ++i) executed.push_back(Eigen::VectorXd::Constant(6, 0.1 * i));
+  const double length = (executed.back() - executed.front()).norm();
+  const JointPath back = Supervisor::backtrackPath(executed, 0.1, 0.01);
+  ASSERT_GE(back.size(), 2u);
+  EXPECT_TRUE(back.front().isApprox(executed.back()));
+  EXPECT_NEAR((back.back() - executed.back()).norm(), 0.1 * length, 1e-9);
+  // Back along the executed path, not past its start.
+  EXPECT_LT(back.back()(0), executed.back()(0));
+  EXPECT_GT(back.back()(0), executed.front()(0));
+  EXPECT_TRUE(Supervisor::backtrackPath(executed, 0.1, 10.0).empty());  // too short to use
+  EXPECT_TRUE(Supervisor::backtrackPath({executed[0]}, 0.1, 0.0).empty());
+}
+
+TEST_F(SupervisorTest, EscapeVelocityMovesTheBodyPointAlongTheDirection) {
+  const int link = model_.toolLink();
+  const Eigen::Vector3d p_link(0.0, 0.0, 0.02);
+  Eigen::VectorXd qd_max = Eigen::VectorXd::Constant(6, 1.5);
+  for (const Eigen::Vector3d dir :
+       {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, -1, 0), Eigen::Vector3d(0, 0.6, 0.8)}) {
+    const Eigen::VectorXd qd =
+        Supervisor::escapeVelocity(model_, q_start_, link, p_link, dir, 0.3, qd_max);
+    ASSERT_TRUE((qd.cwiseAbs().array() <= qd_max.array() + 1e-12).all());
+    const double h = 1e-3;
+    const Eigen::Vector3d p0 = model_.forwardKinematics(q_start_)[link] * p_link;
+    const Eigen::Vector3d p1 = model_.forwardKinematics(q_start_ + h * qd)[link] * p_link;
+    const Eigen::Vector3d v = (p1 - p0) / h;
+    EXPECT_GT(v.normalized().dot(dir), 0.99) << dir.transpose();
+    EXPECT_NEAR(v.norm(), 0.3, 0.03);
+  }
+}
+
+TEST_F(SupervisorTest, ExecutesToTheGoalOnAFreeMap) {
+  Supervisor sup(model_, config());
+  sup.setGoal(q_goal_, t_);
+  runToIdle(sup, 20.0);
+  ASSERT_EQ(sup.state(), SupervisorState::kIdle);
+  ASSERT_EQ(sup.motions().size(), 1u);
+  const MotionRecord& m = sup.motions()[0];
+  EXPECT_TRUE(m.reached);
+  EXPECT_GT(m.executionTime(), 0.5);
+  EXPECT_EQ(m.plans, 1);
+  EXPECT_LT((arm_.q - q_goal_).cwiseAbs().maxCoeff(), 0.01);
+  EXPECT_TRUE(last_.stop);
+}
+
+TEST_F(SupervisorTest, HoldsWithoutAMapAndStartsWhenOneArrives) {
+  Supervisor sup(model_, config());
+  sup.setGoal(q_goal_, t_);
+  run(sup, 0.5, /*maps=*/false);
+  EXPECT_EQ(sup.state(), SupervisorState::kHolding);
+  EXPECT_EQ(sup.holdReason(), HoldReason::kNoMap);
+  EXPECT_TRUE(last_.stop);
+  EXPECT_LT((arm_.q - q_start_).norm(), 1e-12);  // never moved blind
+  next_map_ = t_;
+  runToIdle(sup, 20.0);
+  EXPECT_TRUE(sup.motions()[0].reached);
+}
+
+TEST_F(SupervisorTest, StopsOnLostRobotStateAndResumesWhenItReturns) {
+  Supervisor sup(model_, config());
+  sup.setGoal(q_goal_, t_);
+  run(sup, 0.6);
+  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+  ASSERT_GT(arm_.qd.norm(), 0.1);
+  // The state stops arriving: the supervisor is ticked with the last (aging) sample.
+  RobotFeedback stale = feedback(t_);
+  for (int i = 0; i < 200; ++i) {
+    last_ = sup.tick(t_, stale);
+    arm_.apply(last_);
+    t_ += kDt;
+  }
+  EXPECT_EQ(sup.state(), SupervisorState::kStopped);
+  EXPECT_TRUE(last_.stop);
+  EXPECT_LT(arm_.qd.norm(), 1e-9);
+  // Invalid feedback (connection down) also stops.
+  RobotFeedback invalid;
+  EXPECT_TRUE(sup.tick(t_, invalid).stop);
+  // Back: it holds, replans from where it stopped and arrives.
+  runToIdle(sup, 30.0);
+  EXPECT_TRUE(sup.motions()[0].reached);
+  EXPECT_GE(sup.motions()[0].plans, 2);
+}
+
+TEST_F(SupervisorTest, SlowsDownAndStopsOnAStaleMap) {
+  const SupervisorConfig c = config();
+  // The same motion twice (same seed): once with maps throughout, once with none after
+  // t = 0.8 s. Up to the stop time the second one covers clearly less ground.
+  const auto progress = [&](bool maps_after) {
+    reset();
+    Supervisor sup(model_, c);
+    sup.setGoal(q_goal_, t_);
+    run(sup, 0.8);
+    EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
+    const Eigen::VectorXd q1 = arm_.q;
+    const double last_map = next_map_ - kMapPeriod;
+    run(sup, last_map + c.map_stop_after_s - 0.01, maps_after);
+    EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
+    return (arm_.q - q1).norm();
+  };
+  const double fresh = progress(true);
+  const double stale = progress(false);
+  EXPECT_LT(stale, 0.85 * fresh) << fresh;
+
+  // Past map_stop_after_s it holds and commands a stop; fresh maps again resume it.
+  reset();
+  Supervisor sup(model_, c);
+  sup.setGoal(q_goal_, t_);
+  run(sup, 0.8);
+  const double last_map = next_map_ - kMapPeriod;
+  run(sup, last_map + c.map_stop_after_s + 0.3, /*maps=*/false);
+  EXPECT_EQ(sup.state(), SupervisorState::kHolding);
+  EXPECT_EQ(sup.holdReason(), HoldReason::kStaleMap);
+  EXPECT_TRUE(last_.stop);
+  EXPECT_LT(arm_.qd.norm(), 1e-9);
+  next_map_ = t_;
+  runToIdle(sup, 30.0);
+  EXPECT_TRUE(sup.motions()[0].reached);
+}
+
+TEST_F(SupervisorTest, HoldsOnPlannerFailureAndRetries) {
+  SupervisorConfig c = config();
+  Supervisor sup(model_, c);
+  // An obstacle around the goal's tool position: every plan fails (goal in collision).
+  const Eigen::Vector3d tool = model_.toolPose(q_goal_).translation();
+  const auto box =
+      boxKeys(tool - Eigen::Vector3d::Constant(0.12), tool + Eigen::Vector3d::Constant(0.12));
+  sup.setGoal(q_goal_, t_);
+  run(
+      sup, 1.3, true, [&](double) { return box; }, [] { return false; });
+  EXPECT_EQ(sup.state(), SupervisorState::kHolding);
+  EXPECT_EQ(sup.holdReason(), HoldReason::kPlannerFailed);
+  EXPECT_TRUE(last_.stop);
+  EXPECT_LT((arm_.q - q_start_).norm(), 1e-12);
+  EXPECT_GE(sup.motions()[0].plan_failures, 2);  // retried every hold_retry_s
+  EXPECT_EQ(sup.motions()[0].plans, sup.motions()[0].plan_failures);
+}
+
+TEST_F(SupervisorTest, ReplansWhenTheRemainingPathBecomesBlocked) {
+  Supervisor sup(model_, config(PlannerKind::kReactive));
+  sup.setGoal(q_goal_, t_);
+  run(sup, 0.3);
+  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+  // A box appears where the tool will be halfway.
+  const JointPath path = sup.currentPath();
+  const Eigen::Vector3d ahead =
+      model_.toolPose(path.front() + 0.5 * (path.back() - path.front())).translation();
+  const auto box =
+      boxKeys(ahead - Eigen::Vector3d::Constant(0.07), ahead + Eigen::Vector3d::Constant(0.07));
+  run(
+      sup, 30.0, true, [&](double) { return box; },
+      [&] { return sup.state() == SupervisorState::kIdle; });
+  EXPECT_TRUE(sawTransition(sup, SupervisorState::kReplanning));
+  EXPECT_GE(sup.motions()[0].replans, 1);
+  EXPECT_LE(sup.motions()[0].plans, 4);  // the new path is not itself "blocked"
+  EXPECT_TRUE(sup.motions()[0].reached);
+}
+
+// A cube of voxels (±6 cm) moving at `velocity` from `from`, from `start_s` until `stop_s`.
+struct MovingBlob {
+  Eigen::Vector3d from;
+  Eigen::Vector3d velocity;
+  double start_s;
+  double stop_s = 1e9;
+  Eigen::Vector3d centre(double t) const {
+    return from + (std::min(t, stop_s) - start_s) * velocity;
+  }
+  std::vector<kernels::VoxelKey> at(const engine::MapReader& map, double t) const {
+    if (t < start_s) return {};
+    const Eigen::Vector3d c = centre(t);
+    std::vector<kernels::VoxelKey> out;
+    test::forEachVoxelIn(map, c - Eigen::Vector3d::Constant(0.06),
+                         c + Eigen::Vector3d::Constant(0.06),
+                         [&](const kernels::VoxelKey& k) { out.push_back(k); });
+    return out;
+  }
+};
+
+// Horizontal unit vector from the base axis through p.
+Eigen::Vector3d outward(const Eigen::Vector3d& p) {
+  return Eigen::Vector3d(p.x(), p.y(), 0.0).normalized();
+}
+
+// The reflex tests switch the remaining-path check off, so that only the reflex reacts.
+SupervisorConfig reflexOnly() {
+  SupervisorConfig c;
+  c.planning.seed = 7;
+  c.check_remaining_path = false;
+  return c;
+}
+
+TEST_F(SupervisorTest, ReflexBackTracksWhenTheStretchIsFree) {
+  Supervisor sup(model_, reflexOnly());
+  sup.setGoal(q_goal_, t_);
+  run(sup, 1.5);
+  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+  // Something fast comes at the tool from outside the arm's reach, where it has not been.
+  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d out = outward(tool);
+  const MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
+  run(
+      sup, t_ + 0.5, true, [&](double t) { return blob.at(*map_, t); },
+      [&] { return sup.state() == SupervisorState::kBackTracking; });
+  ASSERT_EQ(sup.state(), SupervisorState::kBackTracking);
+  EXPECT_EQ(sup.motions()[0].reflex_activations, 1);
+  EXPECT_EQ(sup.motions()[0].backtracks, 1);
+  EXPECT_EQ(sup.motions()[0].escapes, 0);
+  EXPECT_TRUE(sup.lastAssessment().reflexive);
+  // It goes back: the base joint (the motion's main joint) turns back towards the start.
+  const double q0_at_reflex = arm_.q(0);
+  run(
+      sup, t_ + 0.4, true, [&](double t) { return blob.at(*map_, t); },
+      [&] { return sup.state() != SupervisorState::kBackTracking; });
+  EXPECT_LT(arm_.q(0), q0_at_reflex);
+}
+
+TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
+  SupervisorConfig c = reflexOnly();
+  c.backtrack_fraction = 0.8;  // the back-track would run through the wall below
+  Supervisor sup(model_, c);
+  sup.setGoal(q_goal_, t_);
+  run(sup, 1.5);
+  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+  // A static obstacle halfway back along the stretch the arm came, and a fast one at the tool.
+  const Eigen::Vector3d behind = model_.toolPose(arm_.q - 0.5 * (arm_.q - q_start_)).translation();
+  const auto wall =
+      boxKeys(behind - Eigen::Vector3d::Constant(0.04), behind + Eigen::Vector3d::Constant(0.04));
+  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d out = outward(tool);
+  MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
+  const auto occupied = [&](double t) {
+    auto keys = blob.at(*map_, t);
+    keys.insert(keys.end(), wall.begin(), wall.end());
+    return keys;
+  };
+  run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() == SupervisorState::kEscaping; });
+  ASSERT_EQ(sup.state(), SupervisorState::kEscaping);
+  EXPECT_EQ(sup.motions()[0].escapes, 1);
+  EXPECT_EQ(sup.motions()[0].backtracks, 0);
+  // The obstacle stops where it is; the escape takes the body away from it.
+  blob.stop_s = t_;
+  const double before = sup.lastAssessment().min_distance_m;
+  run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() != SupervisorState::kEscaping; });
+  EXPECT_GT(sup.lastAssessment().min_distance_m, before + 0.05);
+}
+
+TEST_F(SupervisorTest, TheSameSeedGivesTheSameRun) {
+  const auto runOnce = [&](std::uint32_t seed) {
+    reset();
+    SupervisorConfig c = config();
+    c.planning.seed = seed;
+    Supervisor sup(model_, c);
+    const Eigen::Vector3d mid = model_.toolPose(0.5 * (q_start_ + q_goal_)).translation();
+    const auto box =
+        boxKeys(mid - Eigen::Vector3d(0.08, 0.08, 0.3), mid + Eigen::Vector3d(0.08, 0.08, 0.05));
+    sup.setGoal(q_goal_, t_);
+    run(
+        sup, 30.0, true, [&](double) { return box; },
+        [&] { return sup.state() == SupervisorState::kIdle; });
+    EXPECT_TRUE(sup.motions()[0].reached);
+    return std::make_tuple(sup.events().size(), sup.motions()[0].end_s, arm_.q);
+  };
+  const auto a = runOnce(11);
+  const auto b = runOnce(11);
+  EXPECT_EQ(std::get<0>(a), std::get<0>(b));
+  EXPECT_EQ(std::get<1>(a), std::get<1>(b));
+  EXPECT_EQ(std::get<2>(a), std::get<2>(b));  // bit for bit
+}
+
+// The clearance the supervisor's paths keep: an extra radius against obstacle voxels only.
+TEST_F(SupervisorTest, MapClearanceWidensTheCapsulesAgainstObstaclesOnly) {
+  CollisionCheckerConfig base;
+  CollisionCheckerConfig wide = base;
+  wide.map_clearance_m = 0.08;
+  // On an empty map the table, floor and self checks are unchanged.
+  {
+    const CollisionChecker plain(model_, *map_, base);
+    const CollisionChecker cleared(model_, *map_, wide);
+    std::mt19937 rng(5);
+    int workcell = 0;
+    for (int i = 0; i < 300; ++i) {
+      const Eigen::VectorXd q = test::randomJoints(model_, rng);
+      EXPECT_EQ(plain.check(q), cleared.check(q));
+      workcell += plain.check(q) == Contact::kWorkcell;
+    }
+    EXPECT_GT(workcell, 10);  // the sample did test the table
+  }
+  // A cube of voxels 3–6 cm from the body: free plainly, a collision with 8 cm clearance.
+  const auto caps = model_.collisionCapsules(q_start_);
+  const Eigen::Vector3d tool = model_.toolPose(q_start_).translation();
+  const Eigen::Vector3d out = Eigen::Vector3d(tool.x(), tool.y(), 0.0).normalized();
+  std::vector<kernels::VoxelKey> cube;
+  for (double d = 0.05; d < 0.6; d += 0.005) {
+    cube = boxKeys(tool + d * out - Eigen::Vector3d::Constant(0.05),
+                   tool + d * out + Eigen::Vector3d::Constant(0.05));
+    double gap = 1e9;
+    for (const auto& k : cube) {
+      const Eigen::Isometry3d T(Eigen::Translation3d(kernels::keyToPoint(k, 0.05)));
+      for (const auto& c : caps) {
+        gap = std::min(
+            gap, kernels::capsuleBoxDistance<double>(c, Eigen::Vector3d(0.05, 0.05, 0.05), T));
+      }
+    }
+    if (gap > 0.03 && gap < 0.06) break;
+    cube.clear();
+  }
+  ASSERT_FALSE(cube.empty());
+  engine::FrameUpdate u;
+  u.stamp_s = 1.0;
+  u.occupied = cube;
+  map_->apply(u);
+  const CollisionChecker plain(model_, *map_, base);
+  const CollisionChecker cleared(model_, *map_, wide);
+  for (const CheckerBackend b : {CheckerBackend::kFast, CheckerBackend::kFcl}) {
+    EXPECT_EQ(plain.check(q_start_, b), Contact::kNone);
+    EXPECT_EQ(cleared.check(q_start_, b), Contact::kMap);
+  }
+  CollisionCheckerConfig bad = base;
+  bad.map_clearance_m = -0.1;
+  EXPECT_THROW(bad.validate(), Error);
+}
+
+TEST(SupervisorConfigTest, RejectsBadValues) {
+  SupervisorConfig c;
+  c.map_stop_after_s = 0.1;  // below the slow-down time
+  EXPECT_THROW(c.validate(), Error);
+  c = {};
+  c.backtrack_fraction = 0.0;
+  EXPECT_THROW(c.validate(), Error);
+  c = {};
+  c.state_timeout_s = -1.0;
+  EXPECT_THROW(c.validate(), Error);
+}
+
+}  // namespace
+}  // namespace dangermap::planners
