@@ -1,6 +1,7 @@
 #include "dangermap/planners/trajectory_cost.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "dangermap/error.hpp"
@@ -13,10 +14,23 @@ namespace dangermap::planners {
 namespace {
 constexpr int kGapRadiusCells = 4;
 
+// floor(inv · c), as kernels::coordToIndex computes it, without a libm call (the baseline
+// x86-64 target has no rounding instruction); inv · c must be finite and below 2^31 in
+// magnitude, which holds for body points of finite configurations (within the robot's reach).
+inline std::int32_t floorIndex(double c, double inv) noexcept {
+  const double v = inv * c;
+  const auto i = static_cast<std::int32_t>(v);
+  return i - static_cast<std::int32_t>(v < static_cast<double>(i));
+}
+inline kernels::VoxelKey keyOf(const Eigen::Vector3d& p, double inv) noexcept {
+  return {floorIndex(p.x(), inv), floorIndex(p.y(), inv), floorIndex(p.z(), inv)};
+}
+
 struct CostScratch {
   std::vector<Eigen::Isometry3d> poses;
   std::vector<kernels::CapsuleD> capsules;
   std::vector<Eigen::Vector3d> prev, cur, prev_stations, cur_stations;
+  std::vector<Eigen::Vector3d> ring;  // ring offsets of one capsule
   std::vector<kernels::VoxelSpan> spans;
   Eigen::VectorXd q;
 };
@@ -51,6 +65,9 @@ struct TrajectoryCost::Impl {
   kernels::Grid grid;
   std::vector<float> cost;  // per region cell
   std::vector<float> gap;   // lower bound to the nearest costed voxel
+  // The cost shared by a cell and its 26 neighbours, or −1 where they differ: a segment
+  // shorter than a voxel edge that starts in such a cell has danger cost × length, no walk.
+  std::vector<float> uniform;
   std::size_t costed = 0;
   std::vector<int> stations;  // per capsule
   std::size_t points_per_station = 1;
@@ -89,15 +106,17 @@ struct TrajectoryCost::Impl {
       }
       const Eigen::Vector3d v = u.cross(e).normalized();
       const Eigen::Vector3d w = u.cross(v);
+      // The ring's offsets from its centre, the same at every station of the capsule.
+      s.ring.resize(ring_cos.size());
+      for (std::size_t m = 0; m < ring_cos.size(); ++m) {
+        s.ring[m] = cap.radius * (ring_cos[m] * v + ring_sin[m] * w);
+      }
       const int n = stations[c];
       for (int i = 0; i < n; ++i) {
         const Eigen::Vector3d ci = cap.a + (static_cast<double>(i) / (n - 1)) * d;
         centres[st++] = ci;
         pts[p++] = ci;
-        for (int m = 0; m < config.ring_points; ++m) {
-          pts[p++] = ci + cap.radius * (ring_cos[static_cast<std::size_t>(m)] * v +
-                                        ring_sin[static_cast<std::size_t>(m)] * w);
-        }
+        for (const Eigen::Vector3d& o : s.ring) pts[p++] = ci + o;
       }
       if (config.end_caps) {
         pts[p++] = cap.a - cap.radius * u;
@@ -118,34 +137,90 @@ struct TrajectoryCost::Impl {
     return sum;
   }
 
-  // Σ over points of (length, danger) between two sampled states.
+  // Danger of one point's segment a → b (`length` = |b − a|) that
+  // may touch costed voxels, as segmentDanger gives it: within one voxel, its cost × length;
+  // a step shorter than a voxel edge from a voxel whose 26 neighbours share its cost, that
+  // cost × length; else the walk through the voxels.
+  double pointDanger(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double length,
+                     bool short_step, std::vector<kernels::VoxelSpan>& spans) const {
+    const double inv = region.invResolution();
+    const kernels::VoxelKey ka = keyOf(a, inv);
+    const std::int64_t i = region.index(ka);
+    if (i >= 0) {
+      if (ka == keyOf(b, inv))
+        return length * static_cast<double>(cost[static_cast<std::size_t>(i)]);
+      const float u = uniform[static_cast<std::size_t>(i)];
+      if (short_step && u >= 0.0f) return length * static_cast<double>(u);
+    }
+    return segmentDanger(a, b, spans);
+  }
+
+  // Σ over points of (length, danger) between two sampled states (local sums, so that they
+  // stay in registers). A station's centre is its first point.
   void step(const CostScratch& s, double step_bound, CostSplit& acc,
             std::vector<kernels::VoxelSpan>& spans) const {
-    std::size_t p = 0, st = 0;
+    const bool short_step = step_bound < 0.999 * region.resolution();
+    const auto gapAt = [&](const Eigen::Vector3d& x) {
+      const std::int64_t i = region.index(keyOf(x, region.invResolution()));
+      return i < 0 ? -1.0 : static_cast<double>(gap[static_cast<std::size_t>(i)]);
+    };
+    double length_sum = 0.0, danger_sum = 0.0;
+    const Eigen::Vector3d* prev = s.prev.data();
+    const Eigen::Vector3d* cur = s.cur.data();
+    std::size_t p = 0;
     for (std::size_t c = 0; c < stations.size(); ++c) {
-      const double r = s.capsules[c].radius;
-      for (int i = 0; i < stations[c]; ++i, ++st) {
-        const std::int64_t gi = region.indexOf(s.prev_stations[st]);
-        const bool near =
-            costed > 0 &&
-            (gi < 0 || static_cast<double>(gap[static_cast<std::size_t>(gi)]) <= r + step_bound);
+      const double reach = s.capsules[c].radius + step_bound;
+      for (int i = 0; i < stations[c]; ++i) {
+        const bool near = costed > 0 && gapAt(prev[p]) <= reach;
         for (std::size_t k = 0; k < points_per_station; ++k, ++p) {
-          acc.length_m += (s.cur[p] - s.prev[p]).norm();
-          if (near) acc.danger += segmentDanger(s.prev[p], s.cur[p], spans);
+          const double length = (cur[p] - prev[p]).norm();
+          length_sum += length;
+          if (near) {
+            danger_sum += pointDanger(prev[p], cur[p], length, short_step, spans);
+          }
         }
       }
       if (config.end_caps) {
         for (int k = 0; k < 2; ++k, ++p) {
-          acc.length_m += (s.cur[p] - s.prev[p]).norm();
-          if (costed > 0) {
-            const std::int64_t gi = region.indexOf(s.prev[p]);
-            if (gi < 0 || static_cast<double>(gap[static_cast<std::size_t>(gi)]) <= step_bound) {
-              acc.danger += segmentDanger(s.prev[p], s.cur[p], spans);
-            }
+          const double length = (cur[p] - prev[p]).norm();
+          length_sum += length;
+          if (costed > 0 && gapAt(prev[p]) <= step_bound) {
+            danger_sum += pointDanger(prev[p], cur[p], length, short_step, spans);
           }
         }
       }
     }
+    acc.length_m += length_sum;
+    acc.danger += danger_sum;
+  }
+
+  // Eq. 4 of q0 → q1 (see the class comment), stopping once the running total exceeds bound.
+  CostSplit motion(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double bound,
+                   std::vector<double>* cumulative) const {
+    if (!q0.allFinite() || !q1.allFinite()) {
+      throw Error("TrajectoryCost: a motion between configurations that are not finite");
+    }
+    CostScratch& s = costScratch();
+    const int n = sweep.steps(q0, q1, max_step_m);
+    const double step_bound = sweep.displacementBound(q0, q1) / n;
+    const double inv = 1.0 / static_cast<double>(point_count);
+    if (cumulative != nullptr) cumulative->assign(static_cast<std::size_t>(n) + 1, 0.0);
+    CostSplit acc;
+    sample(q0, s, s.prev, s.prev_stations);
+    for (int k = 1; k <= n; ++k) {
+      s.q = q0 + (static_cast<double>(k) / n) * (q1 - q0);
+      sample(s.q, s, s.cur, s.cur_stations);
+      step(s, step_bound, acc, s.spans);
+      std::swap(s.prev, s.cur);
+      std::swap(s.prev_stations, s.cur_stations);
+      const double running = (acc.length_m + acc.danger) * inv;
+      if (cumulative != nullptr) (*cumulative)[static_cast<std::size_t>(k)] = running;
+      if (running > bound && k < n) return {running, 0.0};
+    }
+    acc.length_m *= inv;
+    acc.danger *= inv;
+    if (cumulative != nullptr) cumulative->back() = acc.total();
+    return acc;
   }
 };
 
@@ -190,6 +265,30 @@ TrajectoryCost::TrajectoryCost(const RobotModel& model, const engine::MapReader&
     ++m.costed;
   });
   m.gap = detail::gapField(m.region, marked, kGapRadiusCells);
+  // Cells with a positive gap have no costed neighbour (uniformly 0); the others are
+  // compared with their neighbours (cells outside the region cost 0).
+  m.uniform.assign(m.region.cellCount(), 0.0f);
+  const int n = m.region.n();
+  auto costOf = [&](int x, int y, int z) {
+    if (x < 0 || y < 0 || z < 0 || x >= n || y >= n || z >= n) return 0.0f;
+    return m.cost[static_cast<std::size_t>(m.region.indexOfCell(x, y, z))];
+  };
+  for (int z = 0; z < n; ++z) {
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        const auto i = static_cast<std::size_t>(m.region.indexOfCell(x, y, z));
+        if (m.gap[i] > 0.0f) continue;
+        const float c = m.cost[i];
+        bool same = true;
+        for (int dz = -1; dz <= 1 && same; ++dz) {
+          for (int dy = -1; dy <= 1 && same; ++dy) {
+            for (int dx = -1; dx <= 1 && same; ++dx) same = costOf(x + dx, y + dy, z + dz) == c;
+          }
+        }
+        m.uniform[i] = same ? c : -1.0f;
+      }
+    }
+  }
 }
 
 TrajectoryCost::~TrajectoryCost() = default;
@@ -211,23 +310,23 @@ int TrajectoryCost::motionSteps(const Eigen::VectorXd& q0,
 }
 
 CostSplit TrajectoryCost::motionCost(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const {
+  return impl_->motion(q0, q1, std::numeric_limits<double>::infinity(), nullptr);
+}
+
+double TrajectoryCost::motionCostWithin(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
+                                        double bound, std::vector<double>* cumulative) const {
+  return impl_->motion(q0, q1, bound, cumulative).total();
+}
+
+double TrajectoryCost::motionCostLowerBound(const Eigen::VectorXd& q0,
+                                            const Eigen::VectorXd& q1) const {
   CostScratch& s = costScratch();
   const Impl& m = *impl_;
-  const int n = motionSteps(q0, q1);
-  const double step_bound = m.sweep.displacementBound(q0, q1) / n;
-  CostSplit acc;
   m.sample(q0, s, s.prev, s.prev_stations);
-  for (int k = 1; k <= n; ++k) {
-    s.q = q0 + (static_cast<double>(k) / n) * (q1 - q0);
-    m.sample(s.q, s, s.cur, s.cur_stations);
-    m.step(s, step_bound, acc, s.spans);
-    std::swap(s.prev, s.cur);
-    std::swap(s.prev_stations, s.cur_stations);
-  }
-  const double inv = 1.0 / static_cast<double>(m.point_count);
-  acc.length_m *= inv;
-  acc.danger *= inv;
-  return acc;
+  m.sample(q1, s, s.cur, s.cur_stations);
+  double sum = 0.0;
+  for (std::size_t p = 0; p < s.cur.size(); ++p) sum += (s.cur[p] - s.prev[p]).norm();
+  return sum / static_cast<double>(m.point_count);
 }
 
 CostSplit TrajectoryCost::pathCost(const std::vector<Eigen::VectorXd>& path) const {

@@ -104,6 +104,45 @@ TEST_F(TrajectoryCostTest, UniformDangerScalesTheLength) {
   EXPECT_NEAR(p.total(), cost.motionCost(q0, qm).total() + cost.motionCost(qm, q1).total(), 1e-12);
 }
 
+TEST_F(TrajectoryCostTest, BoundedAndCumulativeEvaluationsAgreeWithMotionCost) {
+  // What the cost-aware shortcuts rely on: the bounded evaluation is motionCost until it
+  // stops, its cumulative values are the costs of the motions to each sample state, and the
+  // lower bound is one.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.8, 0.8);
+  for (int zone = 0; zone < 4; ++zone) {
+    const Eigen::Vector3d lo(u(rng), u(rng), std::abs(u(rng)));
+    test::addDangerBox(map_, lo, lo + Eigen::Vector3d(0.4, 0.4, 0.3), 0.2f + 0.2f * zone);
+  }
+  const TrajectoryCost cost(model_, map_);
+  for (int trial = 0; trial < 6; ++trial) {
+    const Eigen::VectorXd q0 = test::randomJoints(model_, rng);
+    const Eigen::VectorXd q1 = q0 + 0.5 * (test::randomJoints(model_, rng) - q0);
+    const double total = cost.motionCost(q0, q1).total();
+    std::vector<double> cumulative;
+    EXPECT_EQ(cost.motionCostWithin(q0, q1, total, &cumulative), total);
+    const int n = cost.motionSteps(q0, q1);
+    ASSERT_EQ(cumulative.size(), static_cast<std::size_t>(n) + 1);
+    EXPECT_EQ(cumulative.front(), 0.0);
+    EXPECT_EQ(cumulative.back(), total);
+    for (int k = 1; k <= n; ++k) EXPECT_GE(cumulative[k], cumulative[k - 1]);
+    for (int k : {1, n / 3, n / 2, n - 1}) {
+      if (k < 1 || k >= n) continue;
+      const Eigen::VectorXd qk = q0 + (static_cast<double>(k) / n) * (q1 - q0);
+      ASSERT_EQ(cost.motionSteps(q0, qk), k);
+      EXPECT_NEAR(cost.motionCost(q0, qk).total(), cumulative[k], 1e-12) << trial << " " << k;
+      EXPECT_NEAR(cost.motionCost(qk, q1).total(), total - cumulative[k], 1e-12) << trial;
+    }
+    // Stopping early: a value above the bound, reached before the end.
+    const double bound = 0.5 * total;
+    const double stopped = cost.motionCostWithin(q0, q1, bound);
+    EXPECT_GT(stopped, bound);
+    EXPECT_LE(stopped, total + 1e-12);
+    EXPECT_LE(cost.motionCostLowerBound(q0, q1), cost.motionCost(q0, q1).length_m + 1e-12);
+    EXPECT_GT(cost.motionCostLowerBound(q0, q1), 0.0);
+  }
+}
+
 TEST_F(TrajectoryCostTest, NoDangerWithoutCostedVoxels) {
   const TrajectoryCost cost(model_, map_);
   Eigen::VectorXd q0 = Eigen::VectorXd::Zero(6), q1 = Eigen::VectorXd::Constant(6, 0.5);

@@ -73,6 +73,17 @@ class TrajectoryCost {
   int motionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const noexcept;
   /// Eq. 4 of the straight joint motion q0 → q1.
   CostSplit motionCost(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const;
+  /// Eq. 4 total of the motion q0 → q1 step by step, for searches that only need to know
+  /// whether it stays within `bound`. When the running total exceeds `bound` it stops there and
+  /// returns that partial total (> bound); otherwise it returns motionCost(q0, q1).total(),
+  /// bit for bit. With `cumulative`, it is resized to motionSteps + 1 and entry k is the total
+  /// after the first k steps (0 first, the return value last; partial when stopped early).
+  double motionCostWithin(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, double bound,
+                          std::vector<double>* cumulative = nullptr) const;
+  /// A lower bound on motionCost(q0, q1).total() from the two end states alone: the body
+  /// points' mean straight-line displacement (each point's polyline is at least its chord, and
+  /// the danger term is >= 0).
+  double motionCostLowerBound(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const;
   /// Eq. 4 of a joint path (sum over its motions; 0 for fewer than two waypoints).
   CostSplit pathCost(const std::vector<Eigen::VectorXd>& path) const;
   /// Mean C_voxel over the voxels holding the body points at q (a state cost for BiTRRT).
