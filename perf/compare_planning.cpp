@@ -56,7 +56,7 @@ struct Level {
 
 struct MethodStats {
   int attempted = 0, solved = 0;
-  std::vector<double> first_ms, total_ms, smooth_ms, cost;
+  std::vector<double> first_ms, total_ms, smooth_ms, smooth_cpu_ms, cost;
   std::vector<double> cost_danger;  // Eq. 4 cost on the danger problems
 };
 
@@ -224,6 +224,7 @@ int main(int argc, char** argv) {
         ours.first_ms.push_back(1e3 * r.first_solution_s);
         ours.total_ms.push_back(1e3 * r.planning_s);
         ours.smooth_ms.push_back(1e3 * r.smoothing_s / r.solutions);
+        ours.smooth_cpu_ms.push_back(1e3 * r.smoothing_cpu_s / r.solutions);
         ours.cost.push_back(r.cost.total());
       }
 
@@ -279,6 +280,8 @@ int main(int argc, char** argv) {
   }
   std::printf("\n%d problems (box blocks every direct motion; start/goal seeded)\n", problems);
   print("dangermap (K=5, Eq.4)", ours);
+  std::printf("%-26s smoothing CPU time %.2f ms per solution\n", "",
+              perf::median(ours.smooth_cpu_ms));
   print("OMPL RRTConnect+FCL", rrt_fcl);
   print("OMPL BiTRRT (Eq.4)", bitrrt);
   const double fast = perf::median(fast_rate), fcl = perf::median(fcl_rate);
@@ -287,12 +290,13 @@ int main(int argc, char** argv) {
               perf::median(ratio_vs_single));
   std::printf(
       "{\"problems\":%d,\"success_rate\":%.4f,\"median_first_solution_ms\":%.4f,"
-      "\"median_smoothing_ms\":%.4f,\"median_best_of_k_ms\":%.4f,\"cost_ratio_vs_single\":%.4f,"
+      "\"median_smoothing_ms\":%.4f,\"median_smoothing_cpu_ms\":%.4f,"
+      "\"median_best_of_k_ms\":%.4f,\"cost_ratio_vs_single\":%.4f,"
       "\"collision_speedup_vs_fcl\":%.2f,\"fast_checks_per_s\":%.0f,\"fcl_checks_per_s\":%.0f,"
       "\"peers\":{\"ompl_rrtconnect_fcl\":%s,\"ompl_bitrrt\":%s}}\n",
       problems, ours.attempted ? double(ours.solved) / ours.attempted : 0.0,
-      perf::median(ours.first_ms), perf::median(ours.smooth_ms), perf::median(ours.total_ms),
-      perf::median(ratio_vs_single), fast / fcl, fast, fcl, json(rrt_fcl).c_str(),
-      json(bitrrt).c_str());
+      perf::median(ours.first_ms), perf::median(ours.smooth_ms), perf::median(ours.smooth_cpu_ms),
+      perf::median(ours.total_ms), perf::median(ratio_vs_single), fast / fcl, fast, fcl,
+      json(rrt_fcl).c_str(), json(bitrrt).c_str());
   return 0;
 }

@@ -1,88 +1,122 @@
 #include "path_smoothing.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 namespace dangermap::planners::detail {
 
-double shortcutPath(std::vector<Eigen::VectorXd>& path, const CollisionChecker& checker,
-                    const EdgeObjective& objective, int attempts, std::mt19937& rng) {
-  if (path.size() < 2) return 0.0;
-  std::vector<double> edge(path.size() - 1);
-  double total = 0.0;
-  for (std::size_t i = 0; i + 1 < path.size(); ++i)
-    total += edge[i] = objective(path[i], path[i + 1]);
+namespace {
+constexpr double kEps = 1e-9;
+}  // namespace
 
-  constexpr double kEps = 1e-9;
+PathShortcutter::PathShortcutter(std::vector<Eigen::VectorXd> path, const CollisionChecker& checker,
+                                 const EdgeObjective& objective)
+    : path_(std::move(path)), checker_(&checker), objective_(&objective) {
+  if (path_.size() < 2) return;
+  cumulative_.resize(path_.size() - 1);
+  for (std::size_t e = 0; e + 1 < path_.size(); ++e) {
+    objective_->within(path_[e], path_[e + 1], std::numeric_limits<double>::infinity(),
+                       cumulative_[e]);
+  }
+}
+
+double PathShortcutter::value() const {
+  double t = 0.0;
+  for (const auto& c : cumulative_) t += c.back();
+  return t;
+}
+
+void PathShortcutter::shortcutRandomly(int attempts, std::mt19937& rng) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
-  for (int attempt = 0; attempt < attempts && path.size() > 2; ++attempt) {
-    // Two points on the path, uniform in joint-space arc length.
-    std::vector<double> cum(path.size(), 0.0);
-    for (std::size_t i = 1; i < path.size(); ++i)
-      cum[i] = cum[i - 1] + (path[i] - path[i - 1]).norm();
-    const double L = cum.back();
-    if (!(L > 0.0)) break;
-    double s1 = unit(rng) * L, s2 = unit(rng) * L;
+  std::vector<double> arc;
+  for (int attempt = 0; attempt < attempts && path_.size() > 2; ++attempt) {
+    arc.assign(path_.size(), 0.0);
+    for (std::size_t i = 1; i < path_.size(); ++i)
+      arc[i] = arc[i - 1] + (path_[i] - path_[i - 1]).norm();
+    if (!(arc.back() > 0.0)) return;
+    double s1 = unit(rng) * arc.back(), s2 = unit(rng) * arc.back();
     if (s1 > s2) std::swap(s1, s2);
-    auto locate = [&](double s, std::size_t& e, double& f) {
-      e = static_cast<std::size_t>(std::upper_bound(cum.begin(), cum.end(), s) - cum.begin());
-      e = e == 0 ? 0 : std::min(e - 1, path.size() - 2);
-      const double len = cum[e + 1] - cum[e];
-      f = len > 0.0 ? std::clamp((s - cum[e]) / len, 0.0, 1.0) : 0.0;
-    };
-    std::size_t e1 = 0, e2 = 0;
-    double f1 = 0.0, f2 = 0.0;
-    locate(s1, e1, f1);
-    locate(s2, e2, f2);
-    if (e1 == e2) continue;
-    // Snap near-vertex points onto the vertex (no zero-length edges).
-    if (f1 > 1.0 - kEps) {
-      ++e1;
-      f1 = 0.0;
-    }
-    if (f2 < kEps) {
-      --e2;
-      f2 = 1.0;
-    }
-    if (e1 >= e2) continue;  // one edge: a straight motion cannot get shorter
-    const Eigen::VectorXd qa = path[e1] + f1 * (path[e1 + 1] - path[e1]);
-    const Eigen::VectorXd qb = path[e2] + f2 * (path[e2 + 1] - path[e2]);
-    if ((qb - qa).norm() < kEps) continue;
-    double old_part = 0.0;
-    for (std::size_t e = e1; e <= e2; ++e) old_part += edge[e];
-    if (!checker.motionFree(qa, qb)) continue;
-    const bool keep_a = f1 > 0.0, keep_b = f2 < 1.0;
-    const double head = keep_a ? objective(path[e1], qa) : 0.0;
-    const double mid = objective(qa, qb);
-    const double tail = keep_b ? objective(qb, path[e2 + 1]) : 0.0;
-    const double new_part = head + mid + tail;
-    if (!(new_part < old_part - kEps)) continue;
-    std::vector<Eigen::VectorXd> np(path.begin(), path.begin() + static_cast<long>(e1) + 1);
-    std::vector<double> ne(edge.begin(), edge.begin() + static_cast<long>(e1));
-    if (keep_a) {
-      np.push_back(qa);
-      ne.push_back(head);
-    }
-    ne.push_back(mid);
-    if (keep_b) {
-      np.push_back(qb);
-      ne.push_back(tail);
-    }
-    np.insert(np.end(), path.begin() + static_cast<long>(e2) + 1, path.end());
-    ne.insert(ne.end(), edge.begin() + static_cast<long>(e2) + 1, edge.end());
-    path = std::move(np);
-    edge = std::move(ne);
-    total += new_part - old_part;
+    Point a = locate(arc, s1), b = locate(arc, s2);
+    // Vertices as the start of their next edge (a) or the end of their previous one (b).
+    if (a.k == steps(a.edge)) a = {a.edge + 1, 0};
+    if (b.k == 0 && b.edge > 0) b = {b.edge - 1, steps(b.edge - 1)};
+    if (a.edge >= b.edge) continue;  // one edge: a straight motion cannot get shorter
+    tryShortcut(a, b);
   }
-  // The direct motion last: tried first, it would replace a detour whose raw RRT path costs
-  // more than the straight motion before shortcuts could make the detour the cheaper one.
-  if (path.size() > 2 && checker.motionFree(path.front(), path.back())) {
-    const double direct = objective(path.front(), path.back());
-    if (direct < total - kEps) {
-      path = {path.front(), path.back()};
-      return direct;
-    }
+}
+
+void PathShortcutter::shortcutDirectly() {
+  if (path_.size() > 2) tryShortcut({0, 0}, {path_.size() - 2, steps(path_.size() - 2)});
+}
+
+PathShortcutter::Point PathShortcutter::locate(const std::vector<double>& arc, double s) const {
+  auto e = static_cast<std::size_t>(std::upper_bound(arc.begin(), arc.end(), s) - arc.begin());
+  e = e == 0 ? 0 : std::min(e - 1, path_.size() - 2);
+  const double len = arc[e + 1] - arc[e];
+  const double f = len > 0.0 ? std::clamp((s - arc[e]) / len, 0.0, 1.0) : 0.0;
+  return {e, static_cast<int>(std::lround(f * steps(e)))};
+}
+
+// Sample state k of edge e, computed as the objective computes it.
+Eigen::VectorXd PathShortcutter::state(const Point& p) const {
+  const int n = steps(p.edge);
+  if (p.k == 0) return path_[p.edge];
+  if (p.k == n) return path_[p.edge + 1];
+  return path_[p.edge] + (static_cast<double>(p.k) / n) * (path_[p.edge + 1] - path_[p.edge]);
+}
+
+void PathShortcutter::tryShortcut(const Point& a, const Point& b) {
+  ++stats_.attempts;
+  const int nb = steps(b.edge);
+  const Eigen::VectorXd qa = state(a), qb = state(b);
+  if ((qb - qa).norm() < kEps) return;
+  // The kept partial edges must be sampled as the parts of their edges they were, so that
+  // their cached values are theirs (the step count can differ only by rounding at a ceil).
+  if (a.k > 0 && objective_->steps(path_[a.edge], qa) != a.k) return;
+  if (b.k < nb && objective_->steps(qb, path_[b.edge + 1]) != nb - b.k) return;
+  const auto& ca = cumulative_[a.edge];
+  const auto& cb = cumulative_[b.edge];
+  double old_part =
+      (ca.back() - ca[static_cast<std::size_t>(a.k)]) + cb[static_cast<std::size_t>(b.k)];
+  for (std::size_t e = a.edge + 1; e < b.edge; ++e) old_part += cumulative_[e].back();
+  const double bound = old_part - kEps;
+  // Cheapest rejection first: the bound needs two states, the collision check stops at the
+  // first colliding state, the objective walks every state of a free motion.
+  if (objective_->lower_bound(qa, qb) >= bound) {
+    ++stats_.bound_rejected;
+    return;
   }
-  return total;
+  if (!checker_->motionFree(qa, qb)) {
+    ++stats_.collision_rejected;
+    return;
+  }
+  std::vector<double> mid;
+  if (!(objective_->within(qa, qb, bound, mid) < bound)) {
+    ++stats_.cost_rejected;
+    return;
+  }
+  ++stats_.accepted;
+  std::vector<Eigen::VectorXd> np(path_.begin(), path_.begin() + static_cast<long>(a.edge) + 1);
+  std::vector<std::vector<double>> nc(cumulative_.begin(),
+                                      cumulative_.begin() + static_cast<long>(a.edge));
+  if (a.k > 0) {
+    np.push_back(qa);
+    nc.emplace_back(ca.begin(), ca.begin() + a.k + 1);
+  }
+  nc.push_back(std::move(mid));
+  if (b.k < nb) {
+    np.push_back(qb);
+    std::vector<double> tail(cb.begin() + b.k, cb.end());
+    const double base = tail.front();
+    for (double& v : tail) v -= base;
+    nc.push_back(std::move(tail));
+  }
+  np.insert(np.end(), path_.begin() + static_cast<long>(b.edge) + 1, path_.end());
+  nc.insert(nc.end(), std::make_move_iterator(cumulative_.begin() + static_cast<long>(b.edge) + 1),
+            std::make_move_iterator(cumulative_.end()));
+  path_ = std::move(np);
+  cumulative_ = std::move(nc);
 }
 
 }  // namespace dangermap::planners::detail

@@ -2,6 +2,7 @@
 
 #include <ompl/util/Console.h>
 #include <ompl/util/RandomNumbers.h>
+#include <time.h>
 
 #include <chrono>
 #include <deque>
@@ -19,6 +20,11 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+double threadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 // Rotation angle between two orientations.
@@ -69,6 +75,9 @@ void PlannerConfig::validate() const {
     s << "PlannerConfig: avoid_run_time_s must be > 0, got " << avoid_run_time_s;
   } else if (shortcut_attempts < 0) {
     s << "PlannerConfig: shortcut_attempts must be >= 0, got " << shortcut_attempts;
+  } else if (screening_shortcut_attempts < 0) {
+    s << "PlannerConfig: screening_shortcut_attempts must be >= 0, got "
+      << screening_shortcut_attempts;
   } else if (!(position_tolerance_m > 0.0) || !(orientation_tolerance_rad > 0.0)) {
     s << "PlannerConfig: tolerances must be > 0, got " << position_tolerance_m << " m, "
       << orientation_tolerance_rad << " rad";
@@ -118,8 +127,35 @@ struct PredictivePlanner::Impl {
     }
   }
 
-  double objective(const Eigen::VectorXd& a, const Eigen::VectorXd& b) const {
-    return config.danger_objective ? cost.motionCost(a, b).total() : (b - a).norm();
+  // The smoothing objective: Eq. 4, or joint path length sampled like Eq. 4.
+  detail::EdgeObjective objective() const {
+    detail::EdgeObjective o;
+    o.steps = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+      return cost.motionSteps(a, b);
+    };
+    if (config.danger_objective) {
+      o.within = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double bound,
+                        std::vector<double>& cumulative) {
+        return cost.motionCostWithin(a, b, bound, &cumulative);
+      };
+      o.lower_bound = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+        return cost.motionCostLowerBound(a, b);
+      };
+    } else {
+      o.within = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double,
+                        std::vector<double>& cumulative) {
+        const int n = cost.motionSteps(a, b);
+        const double length = (b - a).norm();
+        cumulative.resize(static_cast<std::size_t>(n) + 1);
+        for (int k = 0; k < n; ++k) cumulative[static_cast<std::size_t>(k)] = length * k / n;
+        cumulative.back() = length;
+        return length;
+      };
+      o.lower_bound = [](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+        return (b - a).norm();
+      };
+    }
+    return o;
   }
 };
 
@@ -267,27 +303,32 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
     return result;
   }
 
-  // Smooth each with the objective; keep the least Eq. 4 (or length) one.
+  // Smooth with the objective: a few shortcuts on every solution, the rest of the attempts
+  // and the direct motion on the least-cost one, which is returned (the others' values only
+  // drop with more shortcuts, so it stays the least).
   const auto ts = Clock::now();
-  double best = std::numeric_limits<double>::infinity();
-  auto objective = [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-    return m.objective(a, b);
-  };
-  for (auto& path : solutions) {
-    const double value =
-        detail::shortcutPath(path, m.checker, objective, cfg.shortcut_attempts, m.rng);
-    result.solution_costs.push_back(value);
-    if (value < best) {
-      best = value;
-      result.path = path;
-    }
+  const double ts_cpu = threadCpuSeconds();
+  const detail::EdgeObjective objective = m.objective();
+  std::vector<detail::PathShortcutter> smoothed;
+  smoothed.reserve(solutions.size());
+  const int screening = std::min(cfg.screening_shortcut_attempts, cfg.shortcut_attempts);
+  std::size_t best = 0;
+  for (std::size_t i = 0; i < solutions.size(); ++i) {
+    smoothed.emplace_back(std::move(solutions[i]), m.checker, objective);
+    smoothed.back().shortcutRandomly(screening, m.rng);
+    if (smoothed[i].value() < smoothed[best].value()) best = i;
   }
+  smoothed[best].shortcutRandomly(cfg.shortcut_attempts - screening, m.rng);
+  smoothed[best].shortcutDirectly();
+  for (const auto& s : smoothed) result.solution_costs.push_back(s.value());
+  result.path = std::move(smoothed[best].path());
   result.smoothing_s = since(ts);
+  result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
   result.cost = m.cost.pathCost(result.path);
   if (!cfg.danger_objective) {
-    for (auto& c : result.solution_costs) c = 0.0;
-    for (std::size_t i = 0; i < solutions.size(); ++i) {
-      result.solution_costs[i] = m.cost.pathCost(solutions[i]).total();
+    for (std::size_t i = 0; i < smoothed.size(); ++i) {
+      result.solution_costs[i] =
+          i == best ? result.cost.total() : m.cost.pathCost(smoothed[i].path()).total();
     }
   }
   result.joint_length_rad = jointPathLength(result.path);

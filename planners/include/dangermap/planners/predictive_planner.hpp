@@ -35,7 +35,10 @@ struct PlannerConfig {
   /// CPU-time limit of one danger-avoiding run (thread CPU time, so that a loaded machine
   /// does not cut the search short), doubled after each failed run at a level, up to 8×.
   double avoid_run_time_s = 0.05;
-  int shortcut_attempts = 60;          ///< random shortcuts tried per solution
+  int shortcut_attempts = 60;  ///< random shortcuts tried on the returned solution
+  /// Random shortcuts tried on every solution first; the least-cost one then gets the rest
+  /// of shortcut_attempts and the direct start → goal motion.
+  int screening_shortcut_attempts = 15;
   bool danger_objective = true;        ///< smooth and pick by Eq. 4 (false: by joint path length)
   double position_tolerance_m = 0.01;  ///< Cartesian goals (Table I)
   double orientation_tolerance_rad = 0.1;  ///< Cartesian goals (Table I)
@@ -82,6 +85,9 @@ struct PlanResult {
   double first_solution_s = 0.0;       ///< time to the first solution
   double planning_s = 0.0;             ///< time in RRT-Connect, all runs
   double smoothing_s = 0.0;            ///< time smoothing, all solutions
+  /// CPU time of the calling thread smoothing, all solutions (what smoothing_s would be on
+  /// an idle machine, near enough).
+  double smoothing_cpu_s = 0.0;
   double tool_position_error_m = 0.0;  ///< Cartesian goal: reached pose error
   double tool_orientation_error_rad = 0.0;
   bool ok() const noexcept { return status == PlanStatus::kSuccess; }
