@@ -82,6 +82,7 @@ void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
   cfg.preprocess.downsample = false;
   cfg.preprocess.outlier_stage = engine::OutlierStage::kOff;
   cfg.preprocess.cropped_points_clear_space = false;
+  cfg.preprocess.flying_pixel_filter = false;  // as compare_mapping: both sides get every point
   engine::Integrator integ(cfg);
   double stamp = 0.0;
   std::size_t i = 0;
@@ -98,6 +99,33 @@ BENCHMARK(BM_IntegrateKinectV2Comparison)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_IntegrateKinectV2Comparison)
     ->Name("BM_IntegrateKinectV2Comparison/60frames")
     ->Iterations(60)
+    ->Unit(benchmark::kMillisecond);
+
+// The whole rig of compare_mapping's sustained-load run: every camera's frames in stamp order
+// through the default pipeline, on one thread. One iteration is one frame; 150 frames are
+// two seconds of the rig, for instruction counts that compare between builds.
+void BM_IntegrateRigDefault(benchmark::State& state) {
+  auto rig = hw::sim::SimulatedRig::paper(1);
+  std::vector<kernels::Frame> frames;
+  rig.framesUntil(2.0, frames);
+  engine::IntegratorConfig cfg;
+  cfg.num_threads = 1;
+  engine::Integrator integ(cfg);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    if (i == frames.size()) {  // wrap: two seconds later, so that every frame is admitted
+      state.PauseTiming();
+      for (auto& g : frames) g.stamp_s += 2.0;
+      state.ResumeTiming();
+      i = 0;
+    }
+    benchmark::DoNotOptimize(integ.integrate(frames[i++]));
+  }
+}
+BENCHMARK(BM_IntegrateRigDefault)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IntegrateRigDefault)
+    ->Name("BM_IntegrateRigDefault/150frames")
+    ->Iterations(150)
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

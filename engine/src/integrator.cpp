@@ -220,10 +220,6 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   const auto nx = static_cast<std::uint32_t>(ws.nx()), ny = static_cast<std::uint32_t>(ws.ny()),
              nz = static_cast<std::uint32_t>(ws.nz());
   s.voxels.clear();
-  s.sum_x.clear();
-  s.sum_y.clear();
-  s.sum_z.clear();
-  s.count.clear();
   s.pass.clear();
   s.inside.clear();
   s.pass_voxels.clear();
@@ -298,12 +294,15 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
                                               wp, lin + r.begin());
                     });
 
-  // Pass 2: unique voxels (and centroid sums) through the cells' stamps, branch-free on
-  // the voxel test (neighbouring pixels alternate between voxels unpredictably). The cells
-  // are collected first and turned into keys in one pass afterwards.
-  VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
+  // Pass 2: unique voxels (and centroid sums) through the cells' stamps. Neighbouring pixels
+  // mostly fall in the voxel of the pixel before them, so the work goes by runs of points in
+  // one cell: a run costs one stamp test and, with centroids, one load and store of the sums
+  // (added to in point order, so the sums are those of a point-by-point pass). The cells are
+  // collected first and turned into keys in one pass afterwards.
   s.unique_cells.resize(n);
-  if (centroids) {
+  // The centroid sums only ever grow (entries below the frame's voxel count are valid), so
+  // that a frame does not zero-fill what the previous one shrank.
+  if (centroids && s.sum_x.size() < n) {
     s.sum_x.resize(n);
     s.sum_y.resize(n);
     s.sum_z.resize(n);
@@ -313,27 +312,83 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   std::uint32_t* occ = s.occ_stamp.data();
   std::uint32_t* slot = s.slot.data();
   std::size_t nu = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t cell = lin[i];
-    if (cell != kNotInside) {
-      const bool fresh = occ[cell] != gen;
-      occ[cell] = gen;
-      cells[nu] = cell;
-      if (centroids) {
-        const std::uint32_t j = fresh ? static_cast<std::uint32_t>(nu) : slot[cell];
-        slot[cell] = j;
-        s.sum_x[j] = (fresh ? 0.0f : s.sum_x[j]) + X[i];
-        s.sum_y[j] = (fresh ? 0.0f : s.sum_y[j]) + Y[i];
-        s.sum_z[j] = (fresh ? 0.0f : s.sum_z[j]) + Z[i];
-        s.count[j] = (fresh ? 0u : s.count[j]) + 1u;
-      } else if (exact) {
-        s.inside.push_back(X[i], Y[i], Z[i]);
+  std::uint32_t run = kNotInside;  // cell of the current run
+  if (centroids) {
+    float* sx = s.sum_x.data();
+    float* sy = s.sum_y.data();
+    float* sz = s.sum_z.data();
+    std::uint32_t* sc = s.count.data();
+    std::uint32_t j = 0, count = 0;
+    float ax = 0.0f, ay = 0.0f, az = 0.0f;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t cell = lin[i];
+      if (cell == run) {
+        if (cell == kNotInside) continue;
+        ax += X[i];
+        ay += Y[i];
+        az += Z[i];
+        ++count;
+        continue;
       }
-      nu += fresh ? 1 : 0;
-      continue;
+      if (run != kNotInside) {
+        sx[j] = ax;
+        sy[j] = ay;
+        sz[j] = az;
+        sc[j] = count;
+      }
+      run = cell;
+      if (cell == kNotInside) continue;
+      if (occ[cell] != gen) {
+        occ[cell] = gen;
+        slot[cell] = static_cast<std::uint32_t>(nu);
+        cells[nu] = cell;
+        j = static_cast<std::uint32_t>(nu++);
+        ax = ay = az = 0.0f;
+        count = 0;
+      } else {
+        j = slot[cell];
+        ax = sx[j];
+        ay = sy[j];
+        az = sz[j];
+        count = sc[j];
+      }
+      ax += X[i];
+      ay += Y[i];
+      az += Z[i];
+      ++count;
     }
-    ++st.cropped;
-    if (!pre.cropped_points_clear_space || !build_rays) continue;
+    if (run != kNotInside) {
+      sx[j] = ax;
+      sy[j] = ay;
+      sz[j] = az;
+      sc[j] = count;
+    }
+  } else {
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t cell = lin[i];
+      if (cell == run) continue;
+      run = cell;
+      if (cell == kNotInside || occ[cell] == gen) continue;
+      occ[cell] = gen;
+      cells[nu++] = cell;
+    }
+  }
+  // Exact mode without downsampling casts a ray to every workspace point.
+  const bool point_rays = exact && !centroids && build_rays;
+  if (point_rays) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (lin[i] != kNotInside) s.inside.push_back(X[i], Y[i], Z[i]);
+    }
+  }
+  // The points outside the workspace: counted, and turned into pass-through rays when they
+  // clear space (one per point in exact mode, else one per voxel).
+  const bool pass_rays = pre.cropped_points_clear_space && build_rays;
+  VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
+  std::size_t cropped = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (lin[i] != kNotInside) continue;
+    ++cropped;
+    if (!pass_rays) continue;
     if (exact) {
       s.pass.push_back(X[i], Y[i], Z[i]);
       continue;
@@ -345,14 +400,9 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
     last_pass = k;
     passVoxel(k);
   }
+  st.cropped += cropped;
   s.voxels.resize(nu);
   for (std::size_t j = 0; j < nu; ++j) s.voxels[j] = ws.key(cells[j]);
-  if (centroids) {
-    s.sum_x.resize(nu);
-    s.sum_y.resize(nu);
-    s.sum_z.resize(nu);
-    s.count.resize(nu);
-  }
 
   // Outlier test on the leaf centroids (the fast mode of PreprocessConfig): PCL's statistic,
   // the mean distance to the k nearest centroids and the threshold mean + m·σ, with the
@@ -536,9 +586,17 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                       static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size();
   std::size_t flying_marked = 0;
   if (flying) {
-    flying_marked = kernels::markFlyingPixels(f.points, f.camera.width, f.camera.height,
-                                              pre.flying_pixel_min_jump_m,
-                                              pre.flying_pixel_relative_jump, s.flying_mask);
+    // Over bands of rows on the threads; every entry of the mask is written by one band.
+    s.flying_mask.assign(f.points.size(), 0);
+    std::atomic<std::size_t> marked{0};
+    constexpr int kBandRows = 32;
+    const int H = f.camera.height;
+    tbb::parallel_for(0, (H + kBandRows - 1) / kBandRows, [&](int band) {
+      marked += kernels::markFlyingPixelRows(
+          f.points, f.camera.width, H, band * kBandRows, std::min(H, (band + 1) * kBandRows),
+          pre.flying_pixel_min_jump_m, pre.flying_pixel_relative_jump, s.flying_mask.data());
+    });
+    flying_marked = marked.load();
   }
   const bool by_edge = flying_marked > 0;
   const bool keep_index = track_pixels || ray_mask || by_edge;

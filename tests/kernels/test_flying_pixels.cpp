@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <random>
 
 #include "dangermap/kernels/flying_pixels.hpp"
 
@@ -59,6 +61,55 @@ TEST(FlyingPixels, SlopesAndThinObjectsStay) {
   // A size that does not match the image marks nothing.
   EXPECT_EQ(markFlyingPixels(depthImage(w, h, z), w + 1, h, 0.04f, 0.02f, mask), 0u);
   EXPECT_EQ(mask.size(), z.size());
+}
+
+TEST(FlyingPixels, FastKernelEqualsScalarReference) {
+  // Random depths with steps, NaN, ±inf and exact ties at the jump, on sizes that exercise
+  // the vector loop's remainders and images too small to have an interior.
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<float> depth(0.3f, 4.5f);
+  std::uniform_int_distribution<int> kind(0, 19);
+  const float inf = std::numeric_limits<float>::infinity();
+  std::size_t total_marked = 0;
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{
+           {1, 1}, {2, 5}, {3, 3}, {5, 2}, {17, 9}, {33, 4}, {64, 48}, {512, 424}}) {
+    for (int rep = 0; rep < 3; ++rep) {
+      std::vector<float> z(static_cast<std::size_t>(w) * h);
+      float level = depth(rng);
+      for (auto& v : z) {
+        const int k = kind(rng);
+        if (k == 0) {
+          level = depth(rng);  // a depth edge
+        }
+        v = k == 1 ? std::nanf("") : (k == 2 ? inf : (k == 3 ? -inf : level));
+        if (k == 4) v = level + 0.04f;  // exactly at the fixed jump
+        if (k == 5) v = level + depth(rng) * 0.05f;
+      }
+      const PointsSoA p = depthImage(w, h, z);
+      for (const float rel : {0.0f, 0.02f}) {
+        std::vector<std::uint8_t> fast, ref;
+        const std::size_t n_fast = markFlyingPixels(p, w, h, 0.04f, rel, fast);
+        const std::size_t n_ref = markFlyingPixelsReference(p, w, h, 0.04f, rel, ref);
+        ASSERT_EQ(n_fast, n_ref) << w << "x" << h;
+        ASSERT_EQ(fast, ref) << w << "x" << h;
+        total_marked += n_ref;
+        // Split over row ranges, as the integrator does over threads: the same mask.
+        std::vector<std::uint8_t> split(z.size(), 7);
+        std::size_t n_split = 0;
+        for (int v0 = 0; v0 < h; v0 += 3) {
+          n_split +=
+              markFlyingPixelRows(p, w, h, v0, std::min(h, v0 + 3), 0.04f, rel, split.data());
+        }
+        EXPECT_EQ(n_split, n_ref);
+        for (std::size_t i = 0; i < z.size(); ++i) {
+          const int v = static_cast<int>(i) / w, u = static_cast<int>(i) % w;
+          const bool interior = u > 0 && u + 1 < w && v > 0 && v + 1 < h;
+          EXPECT_EQ(split[i], interior ? ref[i] : 7) << "pixel " << i << " of " << w << "x" << h;
+        }
+      }
+    }
+  }
+  EXPECT_GT(total_marked, 100u);
 }
 
 }  // namespace

@@ -17,8 +17,22 @@ namespace dangermap::kernels {
 /// row-major `width` × `height`, invalid pixels non-finite): those whose camera-frame depth z
 /// has a neighbour nearer than z − jump and one farther than z + jump, jump =
 /// max(min_jump_m, relative_jump · z). Returns the number marked; `mask` is resized to the
-/// frame and cleared first. Nothing is marked when the size does not match. Pure.
+/// frame and cleared first. Nothing is marked when the size does not match. Pure; SIMD
+/// (AVX2 when the CPU has it).
 std::size_t markFlyingPixels(const PointsSoA& points_cam, int width, int height, float min_jump_m,
                              float relative_jump, std::vector<std::uint8_t>& mask);
+
+/// The same test for the rows [row_begin, row_end) only, so that callers can split a frame
+/// over threads: writes mask[i] (0 or 1) for every interior pixel of those rows and leaves
+/// the other entries alone; `mask` holds width · height entries. Returns the number marked
+/// in those rows; 0 when the size does not match. Pure.
+std::size_t markFlyingPixelRows(const PointsSoA& points_cam, int width, int height, int row_begin,
+                                int row_end, float min_jump_m, float relative_jump,
+                                std::uint8_t* mask) noexcept;
+
+/// Plain scalar reference of `markFlyingPixels`; identical output.
+std::size_t markFlyingPixelsReference(const PointsSoA& points_cam, int width, int height,
+                                      float min_jump_m, float relative_jump,
+                                      std::vector<std::uint8_t>& mask);
 
 }  // namespace dangermap::kernels
