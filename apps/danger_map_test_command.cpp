@@ -75,28 +75,39 @@ io::RgbImage topView(const hw::sim::DangerMapTestResult& r, const hw::sim::Dange
   return img;
 }
 
-nlohmann::json report(const hw::sim::DangerMapTestResult& r) {
+nlohmann::json ringJson(const hw::sim::RingSummary& ring) {
+  return {{"name", ring.name},
+          {"radius_m", ring.radius_m},
+          {"voxels", ring.voxels},
+          {"mean_cost", ring.mean_cost},
+          {"band_share",
+           {{"0-0.2", ring.band_share[0]},
+            {"0.2-0.5", ring.band_share[1]},
+            {"0.5-1.0", ring.band_share[2]}}}};
+}
+
+nlohmann::json report(const hw::sim::DangerMapTestResult& r,
+                      const hw::sim::DangerMapTestConfig& c) {
+  const bool swept = c.membership == hw::sim::RingMembership::kSweptFootprint;
   nlohmann::json rings = nlohmann::json::array();
-  for (const auto& ring : r.rings) {
-    rings.push_back({{"name", ring.name},
-                     {"radius_m", ring.radius_m},
-                     {"voxels", ring.voxels},
-                     {"mean_cost", ring.mean_cost},
-                     {"band_share",
-                      {{"0-0.2", ring.band_share[0]},
-                       {"0.2-0.5", ring.band_share[1]},
-                       {"0.5-1.0", ring.band_share[2]}}}});
-  }
+  for (const auto& ring : r.rings) rings.push_back(ringJson(ring));
+  nlohmann::json nearest = nlohmann::json::array();
+  for (const auto& ring : r.rings_nearest_radius) nearest.push_back(ringJson(ring));
   const bool ordered = r.rings.size() == 3 && r.rings[0].mean_cost > r.rings[1].mean_cost &&
                        r.rings[1].mean_cost > r.rings[2].mean_cost;
   return {{"rings", rings},
+          {"ring_membership", swept ? "swept_footprint" : "nearest_radius"},
           {"rings_ordered_inner_middle_outer", ordered},
+          {"shared", ringJson(r.shared)},
+          {"off_path", ringJson(r.off_path)},
+          {"rings_nearest_radius", nearest},
           {"paper_bands", {{"inner", "0.5-1.0"}, {"middle", "0.2-0.5"}, {"outer", "0-0.2"}}},
           {"repetitions", r.repetitions},
           {"simulated_s", r.simulated_s},
           {"wall_s", r.wall_s},
           {"realtime_factor", r.wall_s > 0 ? r.simulated_s / r.wall_s : 0.0},
           {"frames", r.frames},
+          {"frames_empty", r.frames_empty},
           {"frames_integrated", r.frames_integrated},
           {"points_self_filtered", r.points_self_filtered},
           {"cost_samples", r.samples},
@@ -172,14 +183,15 @@ int runSimDangerMapTest(int argc, char** argv) {
   const std::string png = (std::filesystem::path(out_dir) / "averaged_danger.png").string();
   engine::writeColorOt(r.averaged, r.resolution_m, ot);
   io::writePng(png, topView(r, cfg));
-  nlohmann::json j = report(r);
+  nlohmann::json j = report(r, cfg);
   j["files"] = {{"map", ot}, {"picture", png}, {"scenario", scenario_path}};
   io::writeJsonReport(report_path, j.dump());
 
   std::cout << "danger-map test: " << r.repetitions << " repetitions, " << std::fixed
             << std::setprecision(1) << r.simulated_s << " simulated s in " << r.wall_s
             << " s wall (" << std::setprecision(2) << r.simulated_s / r.wall_s << "x real time), "
-            << r.frames_integrated << " frames\n\n"
+            << r.frames_integrated << " frames integrated (" << r.frames_empty
+            << " without a valid pixel)\n\n"
             << "ring    radius  voxels  mean cost   0-0.2  0.2-0.5  0.5-1.0   paper band\n";
   const char* paper[3] = {"0.5-1.0", "0.2-0.5", "0-0.2"};
   for (std::size_t i = 0; i < r.rings.size(); ++i) {
@@ -189,6 +201,16 @@ int runSimDangerMapTest(int argc, char** argv) {
               << std::setprecision(3) << g.mean_cost << std::setw(8) << g.band_share[0]
               << std::setw(9) << g.band_share[1] << std::setw(9) << g.band_share[2] << "   "
               << paper[i] << "\n";
+  }
+  if (cfg.membership == hw::sim::RingMembership::kSweptFootprint) {
+    std::cout << "(rings: voxels the object swept on that circle only; swept by several motions:\n"
+              << " " << r.shared.voxels << " voxels, mean " << std::setprecision(3)
+              << r.shared.mean_cost << "; never swept: " << r.off_path.voxels << " voxels, mean "
+              << r.off_path.mean_cost << ". By nearest radius:";
+    for (const auto& g : r.rings_nearest_radius) {
+      std::cout << " " << g.name << " " << g.mean_cost;
+    }
+    std::cout << ")\n";
   }
   std::cout << "\nwrote " << ot << ", " << png << ", " << report_path << "\n";
   return 0;

@@ -27,9 +27,19 @@ TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
   ASSERT_EQ(r.rings.size(), 3u);
   EXPECT_EQ(r.rings[0].name, "inner");
   EXPECT_EQ(r.rings[2].name, "outer");
-  // After 3 s the object has only run part of the inner circle: voxels there, with costs.
+  // After 3 s the object has only run part of the inner circle: voxels there, with costs,
+  // and none yet in the footprints of the middle and outer circles alone.
   EXPECT_GT(r.rings[0].voxels, 10u);
   EXPECT_GT(r.rings[0].mean_cost, 0.0);
+  EXPECT_EQ(r.rings[1].voxels, 0u);
+  EXPECT_EQ(r.rings[2].voxels, 0u);
+  EXPECT_EQ(r.shared.name, "shared");
+  EXPECT_EQ(r.off_path.name, "off_path");
+  ASSERT_EQ(r.rings_nearest_radius.size(), 3u);
+  EXPECT_GT(r.rings_nearest_radius[0].voxels, 0u);
+  // The wrist F200 sees only the carried box, nearer than its minimum range.
+  EXPECT_GT(r.frames_empty, 80u);
+  EXPECT_EQ(r.frames_integrated + r.frames_empty, r.frames);
   for (const auto& ring : r.rings) {
     if (ring.voxels == 0) continue;
     EXPECT_NEAR(ring.band_share[0] + ring.band_share[1] + ring.band_share[2], 1.0, 1e-9);
@@ -42,6 +52,10 @@ TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
     if (p.head<2>().norm() < 0.04 && p.z() > 0.2 && p.z() < 0.4) ++in_base;
   }
   EXPECT_EQ(in_base, 0u);
+  // Swept-footprint rings need the three circles.
+  hw::sim::Scenario no_circles = scenario;
+  no_circles.motion.segments.resize(1);
+  EXPECT_THROW(hw::sim::runDangerMapTest(workcell, no_circles, cfg, 1, 0.5), Error);
   EXPECT_THROW(hw::sim::runDangerMapTest(
                    workcell, scenario,
                    [] {

@@ -1,8 +1,10 @@
 #include "dangermap/hw/sim/danger_map_test.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <unordered_map>
 
 #include "dangermap/engine/integrator.hpp"
@@ -18,6 +20,62 @@ using Clock = std::chrono::steady_clock;
 
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+constexpr std::uint8_t kTransferBit = 1u << 3;  // the object moved outside the three circles
+
+/// Whether the box (centre `c`, rotation `R`, half extents `h`) overlaps the axis-aligned
+/// cube of half edge `vh` centred at `vc`: the separating-axis test over the 15 axes.
+bool boxOverlapsCube(const Eigen::Matrix3d& R, const Eigen::Vector3d& c, const Eigen::Vector3d& h,
+                     const Eigen::Vector3d& vc, double vh) {
+  const Eigen::Vector3d d = vc - c;
+  auto separated = [&](const Eigen::Vector3d& axis) {
+    const double n = axis.squaredNorm();
+    if (n < 1e-18) return false;  // parallel edges: covered by the face axes
+    const double r_box = h.x() * std::abs(axis.dot(R.col(0))) +
+                         h.y() * std::abs(axis.dot(R.col(1))) +
+                         h.z() * std::abs(axis.dot(R.col(2)));
+    const double r_cube = vh * axis.cwiseAbs().sum();
+    return std::abs(axis.dot(d)) > r_box + r_cube;
+  };
+  for (int i = 0; i < 3; ++i) {
+    if (separated(Eigen::Vector3d::Unit(i)) || separated(R.col(i))) return false;
+  }
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      if (separated(Eigen::Vector3d::Unit(i).cross(R.col(j)))) return false;
+    }
+  }
+  return true;
+}
+
+/// Which part of the script runs at `t_s`: 1 << ring for the circle of a ring, the
+/// transfer bit for the approach moves and anything else.
+std::uint8_t phaseAt(const Workcell& wc, const std::vector<int>& ring_of_segment, double t_s) {
+  const auto& segments = wc.scenario().motion.segments;
+  const auto& starts = wc.motion().segmentStarts();
+  const auto it = std::upper_bound(starts.begin(), starts.end(), t_s);
+  if (it == starts.begin()) return kTransferBit;
+  const std::size_t executed = static_cast<std::size_t>(it - starts.begin()) - 1;
+  const std::size_t i = executed % segments.size();
+  const MotionSegment& seg = segments[i];
+  if (ring_of_segment[i] < 0) return kTransferBit;
+  const double circle_start = starts[executed] + seg.approach_s;
+  const double circle_end = circle_start + seg.turns * seg.period_s;
+  if (t_s < circle_start || t_s >= circle_end) return kTransferBit;
+  return static_cast<std::uint8_t>(1u << ring_of_segment[i]);
+}
+
+void addToSummary(RingSummary& rs, float avg) {
+  ++rs.voxels;
+  rs.mean_cost += avg;
+  rs.band_share[avg < 0.2f ? 0 : (avg < 0.5f ? 1 : 2)] += 1.0;
+}
+
+void finishSummary(RingSummary& rs) {
+  if (rs.voxels == 0) return;
+  rs.mean_cost /= static_cast<double>(rs.voxels);
+  for (double& b : rs.band_share) b /= static_cast<double>(rs.voxels);
 }
 
 }  // namespace
@@ -53,6 +111,71 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
   double total = wc.duration();
   if (max_seconds > 0.0) total = std::min(total, max_seconds);
 
+  // The circles in order of radius are the inner, middle and outer paths.
+  const auto& segments = wc.scenario().motion.segments;
+  std::vector<int> ring_of_segment(segments.size(), -1);
+  const bool swept = config.membership == RingMembership::kSweptFootprint;
+  if (swept) {
+    std::vector<std::size_t> circles;
+    for (std::size_t i = 0; i < segments.size(); ++i) {
+      if (segments[i].kind == MotionKind::kCircle) circles.push_back(i);
+    }
+    if (circles.size() != 3 || wc.scenario().attached_boxes.empty()) {
+      throw makeError("runDangerMapTest: swept-footprint rings need an attached box and three ",
+                      "circle segments; scenario '", wc.scenario().name, "' has ",
+                      wc.scenario().attached_boxes.size(), " attached boxes and ", circles.size(),
+                      " circles");
+    }
+    std::sort(circles.begin(), circles.end(), [&](std::size_t a, std::size_t b) {
+      return segments[a].radius_m < segments[b].radius_m;
+    });
+    for (int r = 0; r < 3; ++r) ring_of_segment[circles[r]] = r;
+  }
+  std::unordered_map<VoxelKey, std::uint8_t, kernels::VoxelKeyHash> footprint;
+  std::vector<std::array<Eigen::Vector3d, 8>> last_corners;
+  const double res_m = config.integrator.map.resolution_m;
+  // Marks the voxels the attached boxes overlap at `t`, each box grown by the largest
+  // distance a corner moved since the last step (so the sweep in between is covered).
+  const auto markFootprint = [&](double t) {
+    const std::uint8_t phase = phaseAt(wc, ring_of_segment, t);
+    std::size_t b = 0;
+    for (const ObstacleTruth& o : wc.groundTruthAt(t)) {
+      if (!o.attached) continue;
+      const Eigen::Matrix3d R = o.T_base_obstacle.linear();
+      const Eigen::Vector3d c = o.T_base_obstacle.translation();
+      std::array<Eigen::Vector3d, 8> corners;
+      for (int k = 0; k < 8; ++k) {
+        corners[k] =
+            o.T_base_obstacle * (0.5 * Eigen::Vector3d((k & 1) ? o.size_m.x() : -o.size_m.x(),
+                                                       (k & 2) ? o.size_m.y() : -o.size_m.y(),
+                                                       (k & 4) ? o.size_m.z() : -o.size_m.z()));
+      }
+      double moved = 0.0;
+      if (b < last_corners.size()) {
+        for (int k = 0; k < 8; ++k)
+          moved = std::max(moved, (corners[k] - last_corners[b][k]).norm());
+      } else {
+        last_corners.resize(b + 1);
+      }
+      last_corners[b] = corners;
+      ++b;
+      const Eigen::Vector3d h = 0.5 * o.size_m + Eigen::Vector3d::Constant(moved);
+      const Eigen::Vector3d reach = R.cwiseAbs() * h;
+      const VoxelKey lo = kernels::pointToKey(c - reach, 1.0 / res_m);
+      const VoxelKey hi = kernels::pointToKey(c + reach, 1.0 / res_m);
+      for (auto x = lo.x; x <= hi.x; ++x) {
+        for (auto y = lo.y; y <= hi.y; ++y) {
+          for (auto z = lo.z; z <= hi.z; ++z) {
+            const VoxelKey k{x, y, z};
+            if (boxOverlapsCube(R, c, h, kernels::keyToPoint(k, res_m), 0.5 * res_m)) {
+              footprint[k] |= phase;
+            }
+          }
+        }
+      }
+    }
+  };
+
   engine::Integrator integ(config.integrator);
   planners::SelfFilter self_filter(wc.robot(), config.self_filter);
   integ.setRobotBody(self_filter.bodyFunction());
@@ -84,9 +207,18 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
     addJointStates(t_step);
     // The frames' stamps must be covered by joint states (the newest is held briefly).
     const auto t1 = Clock::now();
-    if (!frames.empty()) {
-      const auto stats = integ.integrateBatch(frames);
-      out.frames += frames.size();
+    if (swept) markFootprint(t_step);
+    // Frames without a valid pixel carry nothing the integrator could use.
+    std::vector<const kernels::Frame*> offered;
+    for (const kernels::Frame& f : frames) {
+      const bool any =
+          std::any_of(f.points.z.begin(), f.points.z.end(), [](float z) { return !std::isnan(z); });
+      if (any) offered.push_back(&f);
+    }
+    out.frames += frames.size();
+    out.frames_empty += frames.size() - offered.size();
+    if (!offered.empty()) {
+      const auto stats = integ.integrateBatch(offered);
       for (const auto& s : stats) {
         if (s.status == engine::FrameStatus::kIntegrated) ++out.frames_integrated;
         out.points_self_filtered += s.self_filtered;
@@ -121,15 +253,29 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
   std::sort(out.averaged.begin(), out.averaged.end(),
             [](const auto& a, const auto& b) { return a.first < b.first; });
   const char* names[3] = {"inner", "middle", "outer"};
-  out.rings.resize(3);
+  std::vector<RingSummary> by_footprint(3);
+  out.rings_nearest_radius.resize(3);
   for (int r = 0; r < 3; ++r) {
-    out.rings[r].name = names[r];
-    out.rings[r].radius_m = config.ring_radii_m[r];
+    for (auto* rings : {&by_footprint, &out.rings_nearest_radius}) {
+      (*rings)[r].name = names[r];
+      (*rings)[r].radius_m = config.ring_radii_m[r];
+    }
   }
+  out.shared.name = "shared";
+  out.off_path.name = "off_path";
   const double res = out.resolution_m;
   for (const auto& [k, avg] : out.averaged) {
     const Eigen::Vector3d c = kernels::keyToPoint(k, res);
     if (c.z() <= config.min_z_m) continue;
+    if (swept) {
+      const auto it = footprint.find(k);
+      const std::uint8_t m = it == footprint.end() ? 0 : it->second;
+      if (m == 1 || m == 2 || m == 4) {
+        addToSummary(by_footprint[m == 1 ? 0 : (m == 2 ? 1 : 2)], avg);
+      } else {
+        addToSummary(m == 0 ? out.off_path : out.shared, avg);
+      }
+    }
     const double rho = (c.head<2>() - config.ring_centre_xy).norm();
     if (rho > config.ring_radii_m[2] + config.ring_half_width_m) continue;
     int ring = 0;
@@ -138,16 +284,14 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
         ring = r;
       }
     }
-    RingSummary& rs = out.rings[ring];
-    ++rs.voxels;
-    rs.mean_cost += avg;
-    rs.band_share[avg < 0.2f ? 0 : (avg < 0.5f ? 1 : 2)] += 1.0;
+    addToSummary(out.rings_nearest_radius[ring], avg);
   }
-  for (RingSummary& rs : out.rings) {
-    if (rs.voxels == 0) continue;
-    rs.mean_cost /= static_cast<double>(rs.voxels);
-    for (double& b : rs.band_share) b /= static_cast<double>(rs.voxels);
+  for (auto* rings : {&by_footprint, &out.rings_nearest_radius}) {
+    for (RingSummary& rs : *rings) finishSummary(rs);
   }
+  finishSummary(out.shared);
+  finishSummary(out.off_path);
+  out.rings = swept ? by_footprint : out.rings_nearest_radius;
   out.wall_s = std::chrono::duration<double>(Clock::now() - t_wall).count();
   return out;
 }

@@ -19,6 +19,22 @@
 
 namespace dangermap::hw::sim {
 
+/// Which voxels make up a ring (the area one of the three paths marks).
+enum class RingMembership {
+  /// The voxels the carried object (its box, swept between the workcell steps) overlapped
+  /// while running that path's circle, and at no other time: not on another circle, not
+  /// on the transfers between circles. The paper's three areas are the three paths'
+  /// sweeps; a voxel swept twice gets cost from both and belongs to no single area.
+  /// Voxels swept more than once are reported as `shared`, voxels never swept (the arm's
+  /// own surface where noise carries it out of the self-filter, ghost pixels) as
+  /// `off_path`. Needs an attached box and exactly three circle segments in the script.
+  kSweptFootprint,
+  /// The nearest path radius to the voxel centre's distance from the base axis (the first
+  /// version; it lets each circle's object, 10 cm across its path, cost a neighbouring
+  /// ring's voxels too).
+  kNearestRadius,
+};
+
 /// Settings of the test. Defaults: the paper's (α = 0.3 and the rest of Table I through
 /// IntegratorConfig's defaults).
 struct DangerMapTestConfig {
@@ -28,9 +44,12 @@ struct DangerMapTestConfig {
   /// over the run; a voxel counts 0 in samples where it has no cost.
   double sample_period_s = 0.1;
   double step_s = 1.0 / 30.0;  ///< the workcell is advanced (and frames integrated) in steps
-  /// The rings: voxels are assigned by the horizontal distance of their centre from
-  /// `ring_centre_xy` to the nearest of these path radii (metres, ascending: inner, middle,
-  /// outer), up to `ring_half_width_m` beyond the outer one.
+  /// How voxels are assigned to the rings (see RingMembership).
+  RingMembership membership = RingMembership::kSweptFootprint;
+  /// The path radii (metres, ascending: inner, middle, outer), for kNearestRadius and the
+  /// picture. kNearestRadius: a voxel belongs to the ring whose radius is nearest to the
+  /// horizontal distance of its centre from `ring_centre_xy`, up to `ring_half_width_m`
+  /// beyond the outer one.
   std::vector<double> ring_radii_m{0.20, 0.32, 0.46};
   Eigen::Vector2d ring_centre_xy = Eigen::Vector2d::Zero();
   double ring_half_width_m = 0.2;
@@ -52,14 +71,23 @@ struct RingSummary {
 
 /// The outcome of a run.
 struct DangerMapTestResult {
-  std::vector<RingSummary> rings;
+  std::vector<RingSummary> rings;  ///< inner, middle, outer by `DangerMapTestConfig::membership`
+  /// kSweptFootprint only: costed voxels swept by the object on more than one path or on a
+  /// transfer ("shared"), and never swept ("off_path"); `radius_m` is 0.
+  RingSummary shared;
+  RingSummary off_path;
+  /// The rings by kNearestRadius, whatever `membership` is, for comparison.
+  std::vector<RingSummary> rings_nearest_radius;
   /// Every voxel with an averaged cost > 0 (table top included), sorted by key.
   std::vector<std::pair<kernels::VoxelKey, float>> averaged;
   double resolution_m = 0.05;
   int repetitions = 0;
   double simulated_s = 0.0;
   double wall_s = 0.0;
-  std::size_t frames = 0;  ///< frames offered to the integrator
+  std::size_t frames = 0;  ///< frames rendered
+  /// Frames without a single valid pixel (the wrist F200 sees only the carried box, nearer
+  /// than its 0.2 m minimum range): not offered to the integrator, which would drop them.
+  std::size_t frames_empty = 0;
   std::size_t frames_integrated = 0;
   std::size_t points_self_filtered = 0;
   std::size_t samples = 0;                 ///< cost samples averaged
