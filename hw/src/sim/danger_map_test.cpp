@@ -1,5 +1,7 @@
 #include "dangermap/hw/sim/danger_map_test.hpp"
 
+#include <tbb/task_group.h>
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -184,62 +186,94 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
   out.repetitions = scenario.motion.repetitions;
   out.resolution_m = config.integrator.map.resolution_m;
   std::unordered_map<VoxelKey, double, kernels::VoxelKeyHash> sum;
-  std::vector<kernels::Frame> frames;
   double next_sample = config.sample_period_s;
   double next_path = 0.0;
   double joints_until = -1.0;
   constexpr double kJointStep = 0.002;  // joint states for the self-filter, 500 Hz
   double next_progress = 0.0;
-  const auto addJointStates = [&](double until) {
-    double t = std::max(joints_until + kJointStep, wc.historyStart());
-    for (; t <= until + 1e-12; t += kJointStep) {
-      const Joint6 q = wc.jointStateAt(t);
-      self_filter.addJointState(t, Eigen::Map<const Eigen::VectorXd>(q.data(), 6));
-      joints_until = t;
-    }
-  };
 
-  for (double t = config.step_s; t < total + 0.5 * config.step_s; t += config.step_s) {
-    const double t_step = std::min(t, total);
+  // Two stages, pipelined: while the integrator takes step k's frames, another task
+  // advances the workcell to step k + 1 and renders its frames (the workcell is touched by
+  // that task only, the integrator and the self-filter by this thread only). The frames and
+  // their order are the same as run one after the other, so is the map.
+  struct Step {
+    double t_s = 0.0;
+    std::vector<kernels::Frame> frames;
+    std::vector<std::pair<double, Joint6>> joints;  ///< for the self-filter, up to t_s
+    double render_ms = 0.0;
+  };
+  const auto prepareStep = [&](Step& step) {
     const auto t0 = Clock::now();
-    wc.advanceTo(t_step, frames);
-    out.render_ms += msSince(t0);
-    addJointStates(t_step);
+    wc.advanceTo(step.t_s, step.frames);
     // The frames' stamps must be covered by joint states (the newest is held briefly).
-    const auto t1 = Clock::now();
-    if (swept) markFootprint(t_step);
-    // Frames without a valid pixel carry nothing the integrator could use.
-    std::vector<const kernels::Frame*> offered;
-    for (const kernels::Frame& f : frames) {
-      const bool any =
-          std::any_of(f.points.z.begin(), f.points.z.end(), [](float z) { return !std::isnan(z); });
-      if (any) offered.push_back(&f);
+    step.joints.clear();
+    for (double t = std::max(joints_until + kJointStep, wc.historyStart()); t <= step.t_s + 1e-12;
+         t += kJointStep) {
+      step.joints.emplace_back(t, wc.jointStateAt(t));
     }
-    out.frames += frames.size();
-    out.frames_empty += frames.size() - offered.size();
-    if (!offered.empty()) {
-      const auto stats = integ.integrateBatch(offered);
-      for (const auto& s : stats) {
-        if (s.status == engine::FrameStatus::kIntegrated) ++out.frames_integrated;
-        out.points_self_filtered += s.self_filtered;
-      }
-    }
-    out.integrate_ms += msSince(t1);
-    while (next_sample <= t_step + 1e-9) {
-      integ.map().forEachCosted([&](const VoxelKey& k, float c) { sum[k] += c; });
-      ++out.samples;
-      next_sample += config.sample_period_s;
-    }
-    while (next_path <= t_step + 1e-9) {
+    if (swept) markFootprint(step.t_s);
+    while (next_path <= step.t_s + 1e-9) {
       const Joint6 q = wc.jointStateAt(std::max(next_path, wc.historyStart()));
       out.tool_path.push_back(
           wc.robot().toolPose(Eigen::Map<const Eigen::VectorXd>(q.data(), 6)).translation());
       next_path += 0.1;
     }
-    if (progress && t_step >= next_progress) {
-      progress(t_step, total);
-      next_progress += std::max(1.0, total / 50.0);
+    step.render_ms = msSince(t0);
+  };
+  std::vector<double> step_times;
+  for (double t = config.step_s; t < total + 0.5 * config.step_s; t += config.step_s) {
+    step_times.push_back(std::min(t, total));
+  }
+  std::array<Step, 2> steps;
+  if (!step_times.empty()) {
+    steps[0].t_s = step_times[0];
+    prepareStep(steps[0]);
+  }
+  for (std::size_t i = 0; i < step_times.size(); ++i) {
+    Step& now = steps[i % 2];
+    for (const auto& [t, q] : now.joints) {
+      self_filter.addJointState(t, Eigen::Map<const Eigen::VectorXd>(q.data(), 6));
+      joints_until = t;
     }
+    out.render_ms += now.render_ms;
+    tbb::task_group next;
+    if (i + 1 < step_times.size()) {
+      steps[(i + 1) % 2].t_s = step_times[i + 1];
+      next.run([&, i] { prepareStep(steps[(i + 1) % 2]); });
+    }
+    try {
+      const auto t1 = Clock::now();
+      // Frames without a valid pixel carry nothing the integrator could use.
+      std::vector<const kernels::Frame*> offered;
+      for (const kernels::Frame& f : now.frames) {
+        const bool any = std::any_of(f.points.z.begin(), f.points.z.end(),
+                                     [](float z) { return !std::isnan(z); });
+        if (any) offered.push_back(&f);
+      }
+      out.frames += now.frames.size();
+      out.frames_empty += now.frames.size() - offered.size();
+      if (!offered.empty()) {
+        const auto stats = integ.integrateBatch(offered);
+        for (const auto& s : stats) {
+          if (s.status == engine::FrameStatus::kIntegrated) ++out.frames_integrated;
+          out.points_self_filtered += s.self_filtered;
+        }
+      }
+      out.integrate_ms += msSince(t1);
+      while (next_sample <= now.t_s + 1e-9) {
+        integ.map().forEachCosted([&](const VoxelKey& k, float c) { sum[k] += c; });
+        ++out.samples;
+        next_sample += config.sample_period_s;
+      }
+      if (progress && now.t_s >= next_progress) {
+        progress(now.t_s, total);
+        next_progress += std::max(1.0, total / 50.0);
+      }
+    } catch (...) {
+      next.wait();  // the task refers to this frame's state: let it finish first
+      throw;
+    }
+    next.wait();
   }
   out.simulated_s = wc.time();
   if (progress) progress(out.simulated_s, total);
