@@ -110,9 +110,29 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   const int cam = u.camera_id;
   const auto bit = static_cast<std::uint16_t>(1u << cam);
 
+  // Consecutive keys mostly share a block (they come in image order): the block of the key
+  // before is reused without a hash lookup. Blocks stay where they are until
+  // removeEmptyBlocks at the end.
+  BlockKey cached_key{INT32_MIN, INT32_MIN, INT32_MIN};
+  VoxelBlock* cached = nullptr;
+  auto existingBlock = [&](const BlockKey& bk) {
+    if (!(bk == cached_key)) {
+      cached_key = bk;
+      cached = grid_.mutableBlockIfExists(bk);
+    }
+    return cached;
+  };
+  auto block = [&](const BlockKey& bk) -> VoxelBlock& {
+    if (!(bk == cached_key) || cached == nullptr) {
+      cached_key = bk;
+      cached = &grid_.mutableBlock(bk);
+    }
+    return *cached;
+  };
+
   // Occupied-now layer: clear this camera's previous frame, then mark the new one.
   for (const auto& k : camera_occupied_[cam]) {
-    if (VoxelBlock* b = grid_.mutableBlockIfExists(blockOf(k))) {
+    if (VoxelBlock* b = existingBlock(blockOf(k))) {
       const int i = voxelIndexInBlock(k);
       if (b->occupied_cameras[i] & bit) {
         b->occupied_cameras[i] &= ~bit;
@@ -124,7 +144,7 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
 
   // Occupied → reset to 0.999 (Eq. 1).
   for (const auto& k : u.occupied) {
-    VoxelBlock& b = grid_.mutableBlock(blockOf(k));
+    VoxelBlock& b = block(blockOf(k));
     const int i = voxelIndexInBlock(k);
     setCostInBlock(b, i, k, config_.occupied_cost, u.stamp_s);
     if (b.occupied_cameras[i] == 0) ++b.occupied_count;
@@ -141,7 +161,7 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   scratch_index_.resize(n);
   std::size_t m = 0;
   for (const auto& k : u.observed_free) {
-    VoxelBlock* b = grid_.mutableBlockIfExists(blockOf(k));
+    VoxelBlock* b = existingBlock(blockOf(k));
     if (!b) continue;
     const int i = voxelIndexInBlock(k);
     if (!b->isCosted(i)) continue;

@@ -124,6 +124,7 @@ struct Integrator::Scratch {
   std::vector<float> px_depth;          // projective: camera depth of the ray end, -1 = none
   std::vector<std::uint32_t> px_index;  // projective: the pixel's ray end in `all`
   std::vector<float> tile_depth;        // projective: deepest ray end per 4×4 pixel tile
+  std::vector<float> coarse_depth;      // projective: deepest ray end per 16×16 pixels
   // Fused voxelisation (downsample at the map resolution, centroid outlier test).
   std::vector<std::uint32_t> slot;          // per workspace cell: index into voxels
   std::vector<std::uint32_t> unique_cells;  // workspace cells of the frame, first-seen order
@@ -385,10 +386,12 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   const bool pass_rays = pre.cropped_points_clear_space && build_rays;
   VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
   std::size_t cropped = 0;
-  for (std::size_t i = 0; i < n; ++i) {
+  if (!pass_rays) {
+    for (std::size_t i = 0; i < n; ++i) cropped += lin[i] == kNotInside ? 1 : 0;
+  }
+  for (std::size_t i = 0; i < n && pass_rays; ++i) {
     if (lin[i] != kNotInside) continue;
     ++cropped;
-    if (!pass_rays) continue;
     if (exact) {
       s.pass.push_back(X[i], Y[i], Z[i]);
       continue;
@@ -920,6 +923,24 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.all.size(), 8192),
                         [&](const tbb::blocked_range<std::size_t>& r) {
                           std::size_t rays_here = 0;
+                          if (max_range < 0.0 && (pre.cropped_points_clear_space || have_cells)) {
+                            // The common case without per-point geometry: the same entries as
+                            // the general loop below, in a loop with no invariant tests.
+                            const std::uint32_t* pixel = s.all_pixel.data();
+                            const std::uint32_t* cell = s.slot_of_point.data();
+                            std::uint32_t* index = s.px_index.data();
+                            float* px_depth = s.px_depth.data();
+                            const bool all_pixels = pre.cropped_points_clear_space;
+                            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                              if (!all_pixels && cell[i] == kernels::kNoCell) continue;
+                              const std::uint32_t p = pixel[i];
+                              index[p] = static_cast<std::uint32_t>(i);
+                              px_depth[p] = cam_z[p];
+                              ++rays_here;
+                            }
+                            pixel_rays += rays_here;
+                            return;
+                          }
                           for (std::size_t i = r.begin(); i != r.end(); ++i) {
                             const std::uint32_t p = s.all_pixel[i];
                             if (!pre.cropped_points_clear_space) {
@@ -981,6 +1002,21 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           row[tu] = m;
         }
       });
+      // And per 16×16 pixels (4×4 tiles), so that a box whose rays all end before it is
+      // rejected with a few tests however large its footprint.
+      constexpr int kCoarseShift = 2;  // log2 of tiles per coarse tile edge
+      const int coarse_w = (tiles_w + (1 << kCoarseShift) - 1) >> kCoarseShift;
+      const int coarse_h = (tiles_h + (1 << kCoarseShift) - 1) >> kCoarseShift;
+      s.coarse_depth.assign(static_cast<std::size_t>(coarse_w) * coarse_h, -1.0f);
+      for (int tv = 0; tv < tiles_h; ++tv) {
+        const float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
+        float* coarse =
+            s.coarse_depth.data() + static_cast<std::size_t>(tv >> kCoarseShift) * coarse_w;
+        for (int tu = 0; tu < tiles_w; ++tu) {
+          float& c = coarse[tu >> kCoarseShift];
+          c = row[tu] > c ? row[tu] : c;
+        }
+      }
       s.box_keys.clear();
       map_.forEachCosted([&](const VoxelKey& k, float) {
         if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
@@ -1048,26 +1084,45 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               const Eigen::Vector3f qc = T_cam_base * (lo + Eigen::Vector3f::Constant(0.5f * fres));
               if (qc.z() > 1e-4f) {
                 const float uc = fx * qc.x() / qc.z() + cx, vc = fy * qc.y() / qc.z() + cy;
-                const int ui = static_cast<int>(std::lround(uc)),
-                          vi = static_cast<int>(std::lround(vc));
-                if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
-                  found = crosses(static_cast<std::size_t>(vi) * W + ui);
+                // Any pixel of the footprint would do as the probe: rounding by truncation,
+                // and only inside the image, where the conversion cannot overflow.
+                if (uc >= 0.0f && vc >= 0.0f && uc < static_cast<float>(W) &&
+                    vc < static_cast<float>(H)) {
+                  const int ui = static_cast<int>(uc + 0.5f), vi = static_cast<int>(vc + 0.5f);
+                  if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
+                    found = crosses(static_cast<std::size_t>(vi) * W + ui);
+                  }
                 }
               }
-              for (int tv = v0 >> kTileShift; tv <= (v1 >> kTileShift) && !found; ++tv) {
-                for (int tu = u0 >> kTileShift; tu <= (u1 >> kTileShift) && !found; ++tu) {
-                  if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
+              // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
+              // decides, so the order of the scan does not change the answer.
+              const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
+              const int tu0 = u0 >> kTileShift, tu1 = u1 >> kTileShift;
+              for (int cv = tv0 >> kCoarseShift; cv <= (tv1 >> kCoarseShift) && !found; ++cv) {
+                for (int cu = tu0 >> kCoarseShift; cu <= (tu1 >> kCoarseShift) && !found; ++cu) {
+                  if (!(s.coarse_depth[static_cast<std::size_t>(cv) * coarse_w + cu] >= zcut)) {
                     continue;
                   }
-                  const int va = std::max(v0, tv << kTileShift);
-                  const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
-                  const int ua = std::max(u0, tu << kTileShift);
-                  const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
-                  for (int v = va; v <= vb && !found; ++v) {
-                    for (int uu = ua; uu <= ub; ++uu) {
-                      if (crosses(static_cast<std::size_t>(v) * W + uu)) {
-                        found = true;
-                        break;
+                  const int tva = std::max(tv0, cv << kCoarseShift);
+                  const int tvb = std::min(tv1, ((cv + 1) << kCoarseShift) - 1);
+                  const int tua = std::max(tu0, cu << kCoarseShift);
+                  const int tub = std::min(tu1, ((cu + 1) << kCoarseShift) - 1);
+                  for (int tv = tva; tv <= tvb && !found; ++tv) {
+                    for (int tu = tua; tu <= tub && !found; ++tu) {
+                      if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
+                        continue;
+                      }
+                      const int va = std::max(v0, tv << kTileShift);
+                      const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
+                      const int ua = std::max(u0, tu << kTileShift);
+                      const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
+                      for (int v = va; v <= vb && !found; ++v) {
+                        for (int uu = ua; uu <= ub; ++uu) {
+                          if (crosses(static_cast<std::size_t>(v) * W + uu)) {
+                            found = true;
+                            break;
+                          }
+                        }
                       }
                     }
                   }
