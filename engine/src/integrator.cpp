@@ -387,7 +387,9 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   VoxelKey last_pass{INT32_MIN, INT32_MIN, INT32_MIN};
   std::size_t cropped = 0;
   if (!pass_rays) {
-    for (std::size_t i = 0; i < n; ++i) cropped += lin[i] == kNotInside ? 1 : 0;
+    std::uint32_t count = 0;  // 32 bits: the reduction vectorises (n < 2^32 points)
+    for (std::size_t i = 0; i < n; ++i) count += lin[i] == kNotInside ? 1u : 0u;
+    cropped = count;
   }
   for (std::size_t i = 0; i < n && pass_rays; ++i) {
     if (lin[i] != kNotInside) continue;
