@@ -191,15 +191,20 @@ int main(int argc, char** argv) {
             -1.57 + 0.5 * u(rng), u(rng);
         qs.push_back(q);
       }
-      int sink = 0;
+      std::vector<char> fast_hit(qs.size()), fcl_hit(qs.size());
       auto t0 = perf::Clock::now();
-      for (const auto& q : qs) sink += checker.check(q) != planners::Contact::kNone;
+      for (std::size_t i = 0; i < qs.size(); ++i)
+        fast_hit[i] = checker.check(qs[i]) != planners::Contact::kNone;
       fast_rate.push_back(qs.size() / (perf::msSince(t0) * 1e-3));
       t0 = perf::Clock::now();
-      for (const auto& q : qs)
-        sink -= checker.check(q, CheckerBackend::kFcl) != planners::Contact::kNone;
+      for (std::size_t i = 0; i < qs.size(); ++i)
+        fcl_hit[i] = checker.check(qs[i], CheckerBackend::kFcl) != planners::Contact::kNone;
       fcl_rate.push_back(qs.size() / (perf::msSince(t0) * 1e-3));
-      if (sink > 0) std::fprintf(stderr, "fast path said free where FCL collides\n");
+      int missed = 0;  // fast free where FCL collides (must not happen)
+      for (std::size_t i = 0; i < qs.size(); ++i) missed += fcl_hit[i] && !fast_hit[i];
+      if (missed > 0) {
+        std::fprintf(stderr, "fast path said free where FCL collides: %d configurations\n", missed);
+      }
     }
 
     const auto si_fcl = makeSpace(model, checker, CheckerBackend::kFcl);

@@ -27,10 +27,13 @@ double PathShortcutter::value() const {
   return t;
 }
 
-void PathShortcutter::shortcutRandomly(int attempts, std::mt19937& rng) {
+void PathShortcutter::shortcutRandomly(int attempts, std::mt19937& rng, int patience) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::vector<double> arc;
+  int since_accepted = 0;
   for (int attempt = 0; attempt < attempts && path_.size() > 2; ++attempt) {
+    if (patience > 0 && since_accepted >= patience) break;
+    const int accepted = stats_.accepted;
     arc.assign(path_.size(), 0.0);
     for (std::size_t i = 1; i < path_.size(); ++i)
       arc[i] = arc[i - 1] + (path_[i] - path_[i - 1]).norm();
@@ -43,6 +46,7 @@ void PathShortcutter::shortcutRandomly(int attempts, std::mt19937& rng) {
     if (b.k == 0 && b.edge > 0) b = {b.edge - 1, steps(b.edge - 1)};
     if (a.edge >= b.edge) continue;  // one edge: a straight motion cannot get shorter
     tryShortcut(a, b);
+    since_accepted = stats_.accepted > accepted ? 0 : since_accepted + 1;
   }
 }
 
@@ -81,19 +85,20 @@ void PathShortcutter::tryShortcut(const Point& a, const Point& b) {
       (ca.back() - ca[static_cast<std::size_t>(a.k)]) + cb[static_cast<std::size_t>(b.k)];
   for (std::size_t e = a.edge + 1; e < b.edge; ++e) old_part += cumulative_[e].back();
   const double bound = old_part - kEps;
-  // Cheapest rejection first: the bound needs two states, the collision check stops at the
-  // first colliding state, the objective walks every state of a free motion.
+  // Cheapest rejection first: the bound needs two states; the objective (a coarse estimate
+  // in the planner) stops once above the bound; the collision check of a free motion poses
+  // the whole body at every state.
   if (objective_->lower_bound(qa, qb) >= bound) {
     ++stats_.bound_rejected;
-    return;
-  }
-  if (!checker_->motionFree(qa, qb)) {
-    ++stats_.collision_rejected;
     return;
   }
   std::vector<double> mid;
   if (!(objective_->within(qa, qb, bound, mid) < bound)) {
     ++stats_.cost_rejected;
+    return;
+  }
+  if (!checker_->motionFree(qa, qb)) {
+    ++stats_.collision_rejected;
     return;
   }
   ++stats_.accepted;

@@ -39,8 +39,8 @@ struct ShortcutStats {
 /// Shortcuts one path. Every edge is evaluated once, with its cumulative value at each of its
 /// sample states (see EdgeObjective). Shortcut end points are sample states of their edges,
 /// so these cached values give the value of the replaced part and of the kept partial edges;
-/// only the new motion is evaluated: first its lower bound, then its collision check
-/// (checker.motionFree, the planner's resolution), then its value within the replaced part's.
+/// only the new motion is evaluated: first its lower bound, then its value within the
+/// replaced part's, then its collision check (checker.motionFree, the planner's resolution).
 /// A shortcut is taken only when its motion is free and the path's value (Σ over edges) drops
 /// by more than 1e-9. The checker and the objective must outlive this object.
 class PathShortcutter {
@@ -48,8 +48,8 @@ class PathShortcutter {
   PathShortcutter(std::vector<Eigen::VectorXd> path, const CollisionChecker& checker,
                   const EdgeObjective& objective);
   /// `attempts` shortcuts between two points drawn uniformly in joint-space arc length on
-  /// different edges.
-  void shortcutRandomly(int attempts, std::mt19937& rng);
+  /// different edges; with patience > 0 it stops after that many in a row were not taken.
+  void shortcutRandomly(int attempts, std::mt19937& rng, int patience = 0);
   /// The direct start → goal motion.
   void shortcutDirectly();
   /// Σ over the path's edges of the objective.

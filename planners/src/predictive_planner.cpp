@@ -75,6 +75,8 @@ void PlannerConfig::validate() const {
     s << "PlannerConfig: avoid_run_time_s must be > 0, got " << avoid_run_time_s;
   } else if (shortcut_attempts < 0) {
     s << "PlannerConfig: shortcut_attempts must be >= 0, got " << shortcut_attempts;
+  } else if (shortcut_patience < 0) {
+    s << "PlannerConfig: shortcut_patience must be >= 0, got " << shortcut_patience;
   } else if (screening_shortcut_attempts < 0) {
     s << "PlannerConfig: screening_shortcut_attempts must be >= 0, got "
       << screening_shortcut_attempts;
@@ -90,6 +92,7 @@ void PlannerConfig::validate() const {
     }
     collision.validate();
     cost.validate();
+    search_cost.validate();
     return;
   }
   throw Error(s.str());
@@ -101,12 +104,22 @@ double jointPathLength(const JointPath& path) noexcept {
   return l;
 }
 
+// Eq. 4 total of a path when it is <= bound, else some value > bound (stops early).
+double pathCostWithin(const TrajectoryCost& cost, const JointPath& path, double bound) {
+  double total = 0.0;
+  for (std::size_t i = 1; i < path.size() && total <= bound; ++i) {
+    total += cost.motionCostWithin(path[i - 1], path[i], bound - total);
+  }
+  return total;
+}
+
 struct PredictivePlanner::Impl {
   const RobotModel* model;
   PlannerConfig config;
   CollisionChecker checker;
   std::vector<CollisionChecker> avoid_checkers;
   TrajectoryCost cost;
+  TrajectoryCost search_cost;  // the shortcut search's estimate of Eq. 4
   std::mt19937 rng;
   std::uint32_t queries = 0;  // plan() calls so far (part of each run's sampler seed)
   engine::Snapshot map_copy;  // for the per-query danger-avoiding checkers
@@ -116,6 +129,7 @@ struct PredictivePlanner::Impl {
         config(c),
         checker(m, map, c.collision),
         cost(m, map, c.cost),
+        search_cost(m, map, c.search_cost),
         rng(c.seed),
         map_copy(map, 0) {
     if (c.danger_objective) {
@@ -127,24 +141,26 @@ struct PredictivePlanner::Impl {
     }
   }
 
-  // The smoothing objective: Eq. 4, or joint path length sampled like Eq. 4.
+  // The shortcut search's objective: the coarse estimate of Eq. 4, or joint path length
+  // (sampled like Eq. 4).
   detail::EdgeObjective objective() const {
     detail::EdgeObjective o;
-    o.steps = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-      return cost.motionSteps(a, b);
+    const TrajectoryCost* c = config.danger_objective ? &search_cost : &cost;
+    o.steps = [c](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+      return c->motionSteps(a, b);
     };
     if (config.danger_objective) {
-      o.within = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double bound,
-                        std::vector<double>& cumulative) {
-        return cost.motionCostWithin(a, b, bound, &cumulative);
+      o.within = [c](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double bound,
+                     std::vector<double>& cumulative) {
+        return c->motionCostWithin(a, b, bound, &cumulative);
       };
-      o.lower_bound = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-        return cost.motionCostLowerBound(a, b);
+      o.lower_bound = [c](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+        return c->motionCostLowerBound(a, b);
       };
     } else {
-      o.within = [this](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double,
-                        std::vector<double>& cumulative) {
-        const int n = cost.motionSteps(a, b);
+      o.within = [c](const Eigen::VectorXd& a, const Eigen::VectorXd& b, double,
+                     std::vector<double>& cumulative) {
+        const int n = c->motionSteps(a, b);
         const double length = (b - a).norm();
         cumulative.resize(static_cast<std::size_t>(n) + 1);
         for (int k = 0; k < n; ++k) cumulative[static_cast<std::size_t>(k)] = length * k / n;
@@ -231,6 +247,7 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
 
   // Collect up to K solutions within the budget.
   std::vector<JointPath> solutions;
+  CostSplit first_raw_cost;
   int failures = 0;
   std::size_t avoid_next = 0;
   std::deque<CollisionChecker> query_avoid;
@@ -293,7 +310,7 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
     }
     if (solutions.empty()) {
       result.first_solution_s = since(t0);
-      result.first_solution_cost = m.cost.pathCost(*path);
+      result.first_solution_cost = first_raw_cost = m.cost.pathCost(*path);
     }
     solutions.push_back(std::move(*path));
   }
@@ -303,9 +320,11 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
     return result;
   }
 
-  // Smooth with the objective: a few shortcuts on every solution, the rest of the attempts
-  // and the direct motion on the least-cost one, which is returned (the others' values only
-  // drop with more shortcuts, so it stays the least).
+  // Smooth: a few shortcuts on every solution, the rest of the attempts and the direct
+  // motion on the one the search rates least. With the danger objective the search runs on
+  // the coarse estimate of Eq. 4 (search_cost); each smoothed path is then costed exactly
+  // and kept only if that is not above its raw path's exact cost (else the raw path is), and
+  // the least exact one is returned.
   const auto ts = Clock::now();
   const double ts_cpu = threadCpuSeconds();
   const detail::EdgeObjective objective = m.objective();
@@ -314,23 +333,39 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
   const int screening = std::min(cfg.screening_shortcut_attempts, cfg.shortcut_attempts);
   std::size_t best = 0;
   for (std::size_t i = 0; i < solutions.size(); ++i) {
-    smoothed.emplace_back(std::move(solutions[i]), m.checker, objective);
-    smoothed.back().shortcutRandomly(screening, m.rng);
+    smoothed.emplace_back(solutions[i], m.checker, objective);
+    smoothed.back().shortcutRandomly(screening, m.rng, cfg.shortcut_patience);
     if (smoothed[i].value() < smoothed[best].value()) best = i;
   }
-  smoothed[best].shortcutRandomly(cfg.shortcut_attempts - screening, m.rng);
+  smoothed[best].shortcutRandomly(cfg.shortcut_attempts - screening, m.rng, cfg.shortcut_patience);
   smoothed[best].shortcutDirectly();
-  for (const auto& s : smoothed) result.solution_costs.push_back(s.value());
-  result.path = std::move(smoothed[best].path());
-  result.smoothing_s = since(ts);
-  result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
-  result.cost = m.cost.pathCost(result.path);
-  if (!cfg.danger_objective) {
-    for (std::size_t i = 0; i < smoothed.size(); ++i) {
-      result.solution_costs[i] =
-          i == best ? result.cost.total() : m.cost.pathCost(smoothed[i].path()).total();
+  std::vector<CostSplit> exact(smoothed.size());
+  for (std::size_t i = 0; i < smoothed.size(); ++i) {
+    exact[i] = m.cost.pathCost(smoothed[i].path());
+    if (!cfg.danger_objective) continue;
+    // Is the raw path cheaper? Its chord bound first, then its cost up to the smoothed one's.
+    double raw_bound = 0.0;
+    for (std::size_t e = 1; e < solutions[i].size(); ++e) {
+      raw_bound += m.cost.motionCostLowerBound(solutions[i][e - 1], solutions[i][e]);
+    }
+    if (exact[i].total() <= raw_bound) continue;
+    const bool raw_cheaper =
+        i == 0 ? first_raw_cost.total() < exact[i].total()
+               : pathCostWithin(m.cost, solutions[i], exact[i].total()) < exact[i].total();
+    if (raw_cheaper) {
+      smoothed[i].path() = solutions[i];
+      exact[i] = i == 0 ? first_raw_cost : m.cost.pathCost(solutions[i]);
     }
   }
+  if (cfg.danger_objective) best = 0;
+  for (std::size_t i = 0; i < smoothed.size(); ++i) {
+    result.solution_costs.push_back(exact[i].total());
+    if (cfg.danger_objective && exact[i].total() < exact[best].total()) best = i;
+  }
+  result.path = std::move(smoothed[best].path());
+  result.cost = exact[best];
+  result.smoothing_s = since(ts);
+  result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
   result.joint_length_rad = jointPathLength(result.path);
   if (!goal.joints) {
     const Eigen::Isometry3d T = model.toolPose(result.path.back());

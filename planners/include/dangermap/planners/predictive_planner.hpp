@@ -38,7 +38,9 @@ struct PlannerConfig {
   int shortcut_attempts = 60;  ///< random shortcuts tried on the returned solution
   /// Random shortcuts tried on every solution first; the least-cost one then gets the rest
   /// of shortcut_attempts and the direct start → goal motion.
-  int screening_shortcut_attempts = 15;
+  int screening_shortcut_attempts = 4;
+  /// Shortcutting stops after this many attempts in a row were not taken (0: never).
+  int shortcut_patience = 10;
   bool danger_objective = true;        ///< smooth and pick by Eq. 4 (false: by joint path length)
   double position_tolerance_m = 0.01;  ///< Cartesian goals (Table I)
   double orientation_tolerance_rad = 0.1;  ///< Cartesian goals (Table I)
@@ -48,6 +50,10 @@ struct PlannerConfig {
   std::uint32_t seed = 1;
   CollisionCheckerConfig collision;  ///< hard obstacles: occupied-now voxels
   TrajectoryCostConfig cost;         ///< Eq. 4 sampling
+  /// The shortcut search's coarser sampling of Eq. 4 (axis points one voxel apart, steps of
+  /// 0.9 voxel): it rates shortcuts; every smoothed path is then costed with `cost` and kept
+  /// only if not above its raw path. Equal to `cost`: every shortcut judged exactly.
+  TrajectoryCostConfig search_cost = {1.0, 0, true, 0.0, 0.9};
   /// Throws dangermap::Error naming the bad value.
   void validate() const;
 };
