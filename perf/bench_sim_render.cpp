@@ -132,7 +132,9 @@ void workcellFrame(benchmark::State& state, std::size_t index, bool full = false
     });
     benchmark::DoNotOptimize(frame.points.z.data());
   }
-  state.SetLabel(camera.model.name + (cached ? " (cached static scene)" : " (full trace)"));
+  state.SetLabel(camera.model.name + (cached                      ? " (cached static scene)"
+                                      : camera.mount_link.empty() ? " (full trace)"
+                                                                  : " (on the wrist)"));
 }
 
 void BM_WorkcellFrameKinectV2(benchmark::State& state) { workcellFrame(state, 0); }
