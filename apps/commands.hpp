@@ -15,6 +15,10 @@ int runSimRobotServer(int argc, char** argv);
 /// `dangermap sim danger-map-test`: the paper's danger-map construction test.
 int runSimDangerMapTest(int argc, char** argv);
 
+/// `dangermap sim experiments`: the paper's whole-system experiments (Table II).
+int runSimExperiments(int argc, char** argv);
+/// `dangermap sim intrusion`: sudden intrusions for the reflex alone.
+int runSimIntrusion(int argc, char** argv);
 /// `dangermap robot`: live state, jog, joint trajectories over RTDE + URScript.
 int runRobot(int argc, char** argv);
 

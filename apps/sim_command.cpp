@@ -19,6 +19,9 @@ struct SimSubcommand {
 const SimSubcommand kSubcommands[] = {
     {"danger-map-test", "the paper's danger-map construction test (Sec. IV-B), JSON + PNG + .ot",
      runSimDangerMapTest},
+    {"experiments", "the paper's whole-system experiments (Sec. IV-C, Table II), JSON + MD + PNG",
+     runSimExperiments},
+    {"intrusion", "sudden intrusions near the moving arm, for the reflex alone", runSimIntrusion},
     {"robot-server", "a simulated UR5 on loopback (RTDE 30004, URScript 30002, dashboard 29999)",
      runSimRobotServer},
 };

@@ -11,11 +11,13 @@ foreach(src ${BENCH_SOURCES})
   dangermap_set_target_properties(${name})
 endforeach()
 
-# The robot model benchmark reads config/robots/ur5.urdf.
-if(TARGET bench_robot_model)
-  target_link_libraries(bench_robot_model PRIVATE dangermap::planners)
-  target_compile_definitions(bench_robot_model PRIVATE DANGERMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-endif()
+# The robot model and reflex benchmarks read config/robots/ur5.urdf.
+foreach(name bench_robot_model bench_reflex)
+  if(TARGET ${name})
+    target_link_libraries(${name} PRIVATE dangermap::planners)
+    target_compile_definitions(${name} PRIVATE DANGERMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endif()
+endforeach()
 
 # Mapping: OctoMap insertPointCloud against the integrator on the same frames.
 add_executable(compare_mapping compare_mapping.cpp)

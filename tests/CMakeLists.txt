@@ -38,6 +38,7 @@ endif()
 # The dangermap command end to end.
 if(TARGET dangermap)
   dangermap_add_test(test_apps SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_map_command.cpp
+    ${CMAKE_CURRENT_SOURCE_DIR}/apps/test_experiments_command.cpp
     LIBS octomap octomath nlohmann_json::nlohmann_json)
   target_include_directories(test_apps SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
   target_compile_definitions(test_apps PRIVATE DANGERMAP_APP="$<TARGET_FILE:dangermap>")

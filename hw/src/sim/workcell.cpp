@@ -308,11 +308,17 @@ void Workcell::poseSceneAt(double t_s) {
                    link_poses_[attached_links_[i]] * scenario_.attached_boxes[i].T_link_box);
   }
   for (std::size_t i = 0; i < scenario_.humans.size(); ++i) {
-    const HumanArmState s = humanArmAt(scenario_.humans[i], t_s);
+    const HumanArmState s = humanAt(i, t_s);
     scene_.setPose(human_solids_[2 * i], segmentPose(s.wrist_base, s.elbow_base));
     scene_.setPose(human_solids_[2 * i + 1], translation(s.hand_centre_base));
   }
   scene_.commit();
+}
+
+void Workcell::setHumanMotion(HumanMotionFn motion) { human_motion_ = std::move(motion); }
+
+HumanArmState Workcell::humanAt(std::size_t i, double t_s) const {
+  return human_motion_ ? human_motion_(i, t_s) : humanArmAt(scenario_.humans[i], t_s);
 }
 
 double Workcell::historyStart() const noexcept { return history_.front().t_s; }
@@ -341,8 +347,9 @@ double Workcell::distanceAt(const Joint6& q, double t_s) const {
   robot_.collisionCapsules(link_poses_, 0.0, capsules_);
   double best = std::numeric_limits<double>::infinity();
   // Humans first (their state once per call).
-  for (const HumanArm& arm : scenario_.humans) {
-    const HumanArmState s = humanArmAt(arm, t_s);
+  for (std::size_t i = 0; i < scenario_.humans.size(); ++i) {
+    const HumanArm& arm = scenario_.humans[i];
+    const HumanArmState s = humanAt(i, t_s);
     const kernels::CapsuleD forearm{s.wrist_base, s.elbow_base, arm.forearm_radius_m};
     for (const kernels::CapsuleD& c : capsules_) {
       best = std::min({best, kernels::capsuleCapsuleDistance(c, forearm),
@@ -410,8 +417,9 @@ std::vector<ObstacleTruth> Workcell::groundTruthAt(double t_s) const {
       out.push_back(o);
     }
   }
-  for (const HumanArm& arm : scenario_.humans) {
-    const HumanArmState s = humanArmAt(arm, t_s);
+  for (std::size_t i = 0; i < scenario_.humans.size(); ++i) {
+    const HumanArm& arm = scenario_.humans[i];
+    const HumanArmState s = humanAt(i, t_s);
     ObstacleTruth forearm;
     forearm.name = arm.name + "/forearm";
     forearm.shape = ObstacleTruth::Shape::kCapsule;

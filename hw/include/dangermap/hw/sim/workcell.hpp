@@ -16,6 +16,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -92,6 +93,10 @@ struct ObstacleTruth {
   bool attached = false;  ///< carried by a robot link
 };
 
+/// The state of human `index` (into `Scenario::humans`) at `t_s`: replaces the scripted
+/// path, for humans whose motion depends on the robot's (see `CautiousHumans`).
+using HumanMotionFn = std::function<HumanArmState(std::size_t index, double t_s)>;
+
 /// Timings and counts of the last `advanceTo`.
 struct WorkcellStepStats {
   std::uint64_t cycles = 0;  ///< controller cycles stepped
@@ -164,6 +169,12 @@ class Workcell {
   const std::vector<SolidId>& robotSolids() const noexcept { return robot_solids_; }
   const WorkcellStepStats& lastStepStats() const noexcept { return stats_; }
 
+  /// Replaces the humans' scripted paths (rendering, distance model, ground truth); empty
+  /// restores them. The function is called with non-decreasing times within one cycle's
+  /// rendering and for the cycle's own time by the distance model.
+  void setHumanMotion(HumanMotionFn motion);
+  /// Human `index`'s state at `t_s` (scripted, or from `setHumanMotion`).
+  HumanArmState humanAt(std::size_t index, double t_s) const;
   /// Poses the scene (robot, carried boxes, humans) at `t_s` and commits it, as is done
   /// before rendering a frame stamped `t_s`.
   void poseSceneAt(double t_s);
@@ -192,6 +203,7 @@ class Workcell {
   std::unique_ptr<ScriptedMotion> motion_;
   std::unique_ptr<Ur5Controller> controller_;  ///< built last: its distance model uses the rest
   std::deque<HistorySample> history_;
+  HumanMotionFn human_motion_;
   std::vector<std::uint64_t> next_frame_;
   /// Per camera: the fixed cameras' static-scene depth, reused from frame to frame.
   std::vector<DepthRenderCache> render_caches_;
