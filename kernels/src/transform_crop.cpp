@@ -165,6 +165,11 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
         _mm256_and_ps(_mm256_cmp_ps(_mm256_and_ps(px, abs_mask), flt_max, _CMP_LE_OQ),
                       _mm256_cmp_ps(_mm256_and_ps(py, abs_mask), flt_max, _CMP_LE_OQ)),
         _mm256_cmp_ps(_mm256_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ));
+    const unsigned finite_bits = static_cast<unsigned>(_mm256_movemask_ps(finite));
+    if (finite_bits == 0) {  // eight invalid pixels (depth images hold them in runs)
+      non_finite += 8;
+      continue;
+    }
     const __m256 range2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, px), _mm256_mul_ps(py, py)),
                                         _mm256_mul_ps(pz, pz));
     const __m256 in_range = _mm256_and_ps(_mm256_cmp_ps(range2, min_range2, _CMP_GE_OQ),
@@ -190,7 +195,6 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
         inside = _mm256_and_ps(inside, _mm256_cmp_ps(q[a], bmax[a], _CMP_LE_OQ));
       }
     }
-    const unsigned finite_bits = static_cast<unsigned>(_mm256_movemask_ps(finite));
     const unsigned range_bits = static_cast<unsigned>(_mm256_movemask_ps(in_range));
     const unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
     const unsigned keep_bits = finite_bits & range_bits & inside_bits;

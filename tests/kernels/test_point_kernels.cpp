@@ -137,6 +137,33 @@ Eigen::Isometry3f somePose(float angle, const Eigen::Vector3f& axis, const Eigen
 // ------------------------------------------------------------------------------------------
 // transformCrop
 
+TEST(TransformCropTest, RunsOfInvalidPixelsMatchReference) {
+  // Depth images hold invalid pixels in runs; the SIMD path skips blocks of eight at once.
+  // Runs of every length from 1 to 40 at every phase against the block boundaries.
+  PointsSoA in = randomCloud(4000, 2.0f, 9);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  std::size_t i = 3, len = 1;
+  while (i < in.size()) {
+    for (std::size_t j = i; j < std::min(in.size(), i + len); ++j) {
+      in.x[j] = j % 5 == 0 ? inf : nan;  // some runs mix NaN and inf (and one valid axis)
+      if (j % 7 != 0) in.z[j] = nan;
+    }
+    i += len + len % 9 + 1;
+    len = len % 40 + 1;
+  }
+  for (const float radius : {0.0f, 1.5f}) {
+    CropParams params;
+    params.radius_m = radius;
+    PointsSoA out;
+    std::vector<std::uint32_t> index;
+    const CropStats s = cropBothWays(in, somePose(0.4f, {0.0f, 1.0f, 1.0f}, {0.2f, 0.1f, 0.5f}),
+                                     params, out, index);
+    EXPECT_GT(s.non_finite, 1000u);
+    EXPECT_GT(s.kept, 100u);
+  }
+}
+
 TEST(TransformCropTest, RandomCloudsMatchReference) {
   const Eigen::Isometry3f poses[] = {
       Eigen::Isometry3f::Identity(),
