@@ -34,13 +34,37 @@ std::vector<std::vector<VoxelKey>> ObstacleTracker::clusters(std::vector<VoxelKe
                                                              std::size_t min_voxels) {
   std::sort(keys.begin(), keys.end());
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
-  std::vector<char> seen(keys.size(), 0);
   std::vector<std::vector<VoxelKey>> out;
-  std::vector<std::size_t> stack;
-  auto find = [&](const VoxelKey& k) -> std::ptrdiff_t {
+  if (keys.empty()) return out;
+  // Neighbour lookups in a dense index over the keys' bounding box (one guard cell on every
+  // side), or by binary search when that box is too large to allocate.
+  VoxelKey lo = keys.front(), hi = keys.front();
+  for (const VoxelKey& k : keys) {
+    lo = {std::min(lo.x, k.x), std::min(lo.y, k.y), std::min(lo.z, k.z)};
+    hi = {std::max(hi.x, k.x), std::max(hi.y, k.y), std::max(hi.z, k.z)};
+  }
+  const std::int64_t nx = std::int64_t{hi.x} - lo.x + 3, ny = std::int64_t{hi.y} - lo.y + 3,
+                     nz = std::int64_t{hi.z} - lo.z + 3;
+  constexpr std::int64_t kMaxDenseCells = std::int64_t{1} << 24;
+  const bool dense = nx * ny * nz <= kMaxDenseCells;
+  std::vector<std::int32_t> index;
+  const auto cell = [&](const VoxelKey& k) {
+    return ((std::int64_t{k.z} - lo.z + 1) * ny + (std::int64_t{k.y} - lo.y + 1)) * nx +
+           (std::int64_t{k.x} - lo.x + 1);
+  };
+  if (dense) {
+    index.assign(static_cast<std::size_t>(nx * ny * nz), -1);
+    for (std::size_t i = 0; i < keys.size(); ++i) {
+      index[static_cast<std::size_t>(cell(keys[i]))] = static_cast<std::int32_t>(i);
+    }
+  }
+  const auto find = [&](const VoxelKey& k) -> std::ptrdiff_t {
+    if (dense) return index[static_cast<std::size_t>(cell(k))];
     const auto it = std::lower_bound(keys.begin(), keys.end(), k);
     return it != keys.end() && *it == k ? it - keys.begin() : -1;
   };
+  std::vector<char> seen(keys.size(), 0);
+  std::vector<std::size_t> stack;
   for (std::size_t s = 0; s < keys.size(); ++s) {
     if (seen[s]) continue;
     std::vector<VoxelKey> cluster;
@@ -68,6 +92,39 @@ std::vector<std::vector<VoxelKey>> ObstacleTracker::clusters(std::vector<VoxelKe
   }
   return out;  // seeds visit keys in sorted order: clusters come by smallest key
 }
+
+namespace {
+
+// Floor division by 4 (the block of a voxel key), also for negative keys.
+int blockOf(int v) { return v >= 0 ? v / 4 : -((-v + 3) / 4); }
+
+void groupIntoBlocks(TrackedObstacle& tr, double res) {
+  tr.block_voxels = tr.voxels;
+  std::sort(tr.block_voxels.begin(), tr.block_voxels.end(),
+            [](const VoxelKey& a, const VoxelKey& b) {
+              const VoxelKey ba{blockOf(a.x), blockOf(a.y), blockOf(a.z)};
+              const VoxelKey bb{blockOf(b.x), blockOf(b.y), blockOf(b.z)};
+              return ba < bb || (ba == bb && a < b);
+            });
+  tr.block_begin.clear();
+  tr.block_bounds.clear();
+  VoxelKey current{0, 0, 0};
+  for (std::size_t i = 0; i < tr.block_voxels.size(); ++i) {
+    const VoxelKey& k = tr.block_voxels[i];
+    const VoxelKey b{blockOf(k.x), blockOf(k.y), blockOf(k.z)};
+    if (i == 0 || !(b == current)) {
+      current = b;
+      tr.block_begin.push_back(static_cast<std::uint32_t>(i));
+      tr.block_bounds.emplace_back();
+    }
+    const Eigen::Vector3d lo(k.x * res, k.y * res, k.z * res);
+    tr.block_bounds.back().extend(lo);
+    tr.block_bounds.back().extend(lo + Eigen::Vector3d::Constant(res));
+  }
+  tr.block_begin.push_back(static_cast<std::uint32_t>(tr.block_voxels.size()));
+}
+
+}  // namespace
 
 bool ObstacleTracker::update(const engine::MapReader& map) {
   return update(map.occupiedNowKeys(), map.resolution(), map.latestStamp());
@@ -130,6 +187,7 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     tr.centroid = meas[p.m].centroid;
     tr.bounds = meas[p.m].bounds;
     tr.voxels = std::move(found[p.m]);
+    groupIntoBlocks(tr, resolution_m);
     tr.last_seen_s = stamp_s;
     ++tr.observations;
   }
@@ -145,6 +203,7 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     TrackedObstacle tr;
     tr.id = next_id_++;
     tr.voxels = std::move(found[m]);
+    groupIntoBlocks(tr, resolution_m);
     tr.centroid = meas[m].centroid;
     tr.bounds = meas[m].bounds;
     tr.first_seen_s = tr.last_seen_s = stamp_s;

@@ -1,7 +1,10 @@
 #include "dangermap/planners/reflex_monitor.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <utility>
 
 #include "dangermap/error.hpp"
 
@@ -22,6 +25,72 @@ void closestSegmentBoxPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
     const double t = kernels::closestSegmentParameter<double>(on_box, a, b);
     on_segment = a + t * (b - a);
     on_box = on_segment.cwiseMax(lo).cwiseMin(hi);
+  }
+}
+
+double segmentAabbDistance(const kernels::CapsuleD& c, const Eigen::AlignedBox3d& box) {
+  const Eigen::Vector3d centre = box.center();
+  const Eigen::Vector3d half = 0.5 * box.sizes();
+  return kernels::segmentBoxDistance<double>(c.a - centre, c.b - centre, half) - c.radius;
+}
+
+// The voxel of `ob` nearest to the body's surface. With the obstacle's blocks, a block is
+// scanned only if its box (the exact capsule–box distance is a lower bound for its voxels)
+// can beat the best voxel so far, and capsules whose distance to the obstacle's box cannot
+// are skipped; the distance equals that of the plain scan over every voxel and capsule.
+void nearestVoxel(const std::vector<kernels::CapsuleD>& body, const TrackedObstacle& ob, double res,
+                  double& best, std::size_t& best_capsule, Eigen::Vector3d& best_centre) {
+  const Eigen::Vector3d half = Eigen::Vector3d::Constant(0.5 * res);
+  const auto scan = [&](const kernels::VoxelKey* begin, const kernels::VoxelKey* end,
+                        std::size_t c) {
+    for (const kernels::VoxelKey* k = begin; k != end; ++k) {
+      const Eigen::Vector3d centre = Eigen::Vector3d(k->x, k->y, k->z) * res + half;
+      const double d =
+          kernels::segmentBoxDistance<double>(body[c].a - centre, body[c].b - centre, half) -
+          body[c].radius;
+      if (d < best) {
+        best = d;
+        best_capsule = c;
+        best_centre = centre;
+      }
+    }
+  };
+  if (ob.block_begin.size() != ob.block_bounds.size() + 1 ||
+      ob.block_voxels.size() != ob.voxels.size()) {
+    for (std::size_t c = 0; c < body.size(); ++c) {
+      scan(ob.voxels.data(), ob.voxels.data() + ob.voxels.size(), c);
+    }
+    return;
+  }
+  // Capsules nearest the obstacle's box first; per capsule its nearest block first, then
+  // every block that can still beat the best so far.
+  thread_local std::vector<std::pair<double, std::size_t>> capsule_order;
+  thread_local std::vector<double> block_bound;
+  capsule_order.clear();
+  for (std::size_t c = 0; c < body.size(); ++c) {
+    capsule_order.emplace_back(segmentAabbDistance(body[c], ob.bounds), c);
+  }
+  std::sort(capsule_order.begin(), capsule_order.end());
+  const kernels::VoxelKey* base = ob.block_voxels.data();
+  const std::size_t blocks = ob.block_bounds.size();
+  block_bound.resize(blocks);
+  for (const auto& [obstacle_bound, c] : capsule_order) {
+    if (obstacle_bound >= best) break;
+    std::size_t nearest = 0;
+    for (std::size_t b = 0; b < blocks; ++b) {
+      // A cheap lower bound: the segment's distance to the box centre less the half diagonal.
+      const Eigen::AlignedBox3d& box = ob.block_bounds[b];
+      block_bound[b] = kernels::pointSegmentDistance<double>(box.center(), body[c].a, body[c].b) -
+                       0.5 * box.sizes().norm() - body[c].radius;
+      if (block_bound[b] < block_bound[nearest]) nearest = b;
+    }
+    if (blocks == 0 || block_bound[nearest] >= best) continue;
+    scan(base + ob.block_begin[nearest], base + ob.block_begin[nearest + 1], c);
+    for (std::size_t b = 0; b < blocks; ++b) {
+      if (b == nearest || block_bound[b] >= best) continue;
+      if (segmentAabbDistance(body[c], ob.block_bounds[b]) >= best) continue;  // exact bound
+      scan(base + ob.block_begin[b], base + ob.block_begin[b + 1], c);
+    }
   }
 }
 
@@ -87,19 +156,7 @@ ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& bod
     double best = std::numeric_limits<double>::infinity();
     std::size_t best_capsule = 0;
     Eigen::Vector3d best_centre = Eigen::Vector3d::Zero();
-    for (const kernels::VoxelKey& k : ob.voxels) {
-      const Eigen::Vector3d centre = Eigen::Vector3d(k.x, k.y, k.z) * resolution_m + half;
-      for (std::size_t c = 0; c < body.size(); ++c) {
-        const double d =
-            kernels::segmentBoxDistance<double>(body[c].a - centre, body[c].b - centre, half) -
-            body[c].radius;
-        if (d < best) {
-          best = d;
-          best_capsule = c;
-          best_centre = centre;
-        }
-      }
-    }
+    nearestVoxel(body, ob, resolution_m, best, best_capsule, best_centre);
     if (!std::isfinite(best)) continue;  // no body or an empty cluster
     r.distance_m = std::max(0.0, best);
     const kernels::CapsuleD& cap = body[best_capsule];

@@ -1,7 +1,9 @@
 // Obstacle tracking and the reflex's risk test (Eq. 2–3, the distance guard, ISO/TS 15066).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <random>
 
 #include "dangermap/error.hpp"
 #include "dangermap/planners/obstacle_tracker.hpp"
@@ -181,6 +183,68 @@ TEST(ReflexMonitor, IsoSeparationDistanceMatchesTheReferenceFigures) {
   bad = {};
   bad.iso_stopping_time_s = -1.0;
   EXPECT_THROW(ReflexMonitor{bad}, Error);
+}
+
+// The block-pruned nearest-voxel search against the plain scan of every voxel and capsule
+// (an obstacle without its block grouping), on random clutter and random bodies.
+TEST(ReflexMonitor, BlockSearchEqualsThePlainScan) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> pos(-20, 20), size(1, 7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  std::vector<VoxelKey> keys;
+  for (int c = 0; c < 30; ++c) {
+    const VoxelKey k0{pos(rng), pos(rng), pos(rng) / 2 + 10};
+    const int n = size(rng);
+    for (int i = 0; i < n * n; ++i) keys.push_back({k0.x + i % n, k0.y + i / n, k0.z + i % 3});
+  }
+  ObstacleTracker tr;
+  ASSERT_TRUE(tr.update(keys, kRes, 1.0));
+  for (auto& k : keys) k.x += 1;
+  ASSERT_TRUE(tr.update(keys, kRes, 1.1));
+  std::vector<TrackedObstacle> plain = tr.obstacles();
+  for (auto& o : plain) {
+    ASSERT_FALSE(o.block_begin.empty());
+    o.block_voxels.clear();
+    o.block_begin.clear();
+    o.block_bounds.clear();
+  }
+  const ReflexMonitor monitor;
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<CapsuleD> body;
+    for (int c = 0; c < 8; ++c) {
+      const Eigen::Vector3d a(u(rng), u(rng), 0.5 + 0.5 * u(rng));
+      body.push_back({a, a + 0.3 * Eigen::Vector3d(u(rng), u(rng), u(rng)), 0.05});
+    }
+    const auto fast = monitor.assess(body, tr.obstacles(), kRes);
+    const auto ref = monitor.assess(body, plain, kRes);
+    ASSERT_EQ(fast.obstacles.size(), ref.obstacles.size());
+    for (std::size_t i = 0; i < ref.obstacles.size(); ++i) {
+      EXPECT_EQ(fast.obstacles[i].distance_m, ref.obstacles[i].distance_m) << trial << " " << i;
+      EXPECT_EQ(fast.obstacles[i].reflexive, ref.obstacles[i].reflexive);
+    }
+    EXPECT_EQ(fast.min_distance_m, ref.min_distance_m);
+  }
+}
+
+// The dense-index clustering against a plain union of 26-neighbours over a sorted list.
+TEST(ObstacleTracker, ClustersOfScatteredAndFarApartKeys) {
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> pos(-15, 15);
+  std::vector<VoxelKey> keys;
+  for (int i = 0; i < 2000; ++i) keys.push_back({pos(rng), pos(rng), pos(rng)});
+  keys.push_back({100000, 0, 0});  // far away: the keys' box is too large to index densely
+  keys.push_back({100001, 1, 1});
+  const auto dense = ObstacleTracker::clusters({keys.begin(), keys.end() - 2}, 1);
+  const auto sparse = ObstacleTracker::clusters(keys, 1);
+  std::size_t total = 0;
+  for (const auto& c : dense) total += c.size();
+  ASSERT_EQ(sparse.size(), dense.size() + 1);  // the far pair is one more cluster
+  for (std::size_t i = 0; i < dense.size(); ++i) EXPECT_EQ(sparse[i], dense[i]);
+  EXPECT_EQ(sparse.back().size(), 2u);
+  std::vector<VoxelKey> unique = keys;
+  std::sort(unique.begin(), unique.end());
+  unique.erase(std::unique(unique.begin(), unique.end()), unique.end());
+  EXPECT_EQ(total + 2, unique.size());
 }
 
 }  // namespace

@@ -103,6 +103,12 @@ class SupervisorTest : public ::testing::Test {
         sup, t_end, maps, [](double) { return std::vector<kernels::VoxelKey>{}; },
         [] { return false; });
   }
+  // Runs until the base joint turned `rad` towards the goal.
+  void runUntilMoved(Supervisor& sup, double rad) {
+    run(
+        sup, 20.0, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
+        [&] { return arm_.q(0) - q_start_(0) >= rad; });
+  }
   void runToIdle(Supervisor& sup, double t_end) {
     run(
         sup, t_end, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
@@ -150,7 +156,7 @@ TEST_F(SupervisorTest, EscapeVelocityMovesTheBodyPointAlongTheDirection) {
   const int link = model_.toolLink();
   const Eigen::Vector3d p_link(0.0, 0.0, 0.02);
   Eigen::VectorXd qd_max = Eigen::VectorXd::Constant(6, 1.5);
-  for (const Eigen::Vector3d dir :
+  for (const Eigen::Vector3d& dir :
        {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, -1, 0), Eigen::Vector3d(0, 0.6, 0.8)}) {
     const Eigen::VectorXd qd =
         Supervisor::escapeVelocity(model_, q_start_, link, p_link, dir, 0.3, qd_max);
@@ -219,15 +225,17 @@ TEST_F(SupervisorTest, StopsOnLostRobotStateAndResumesWhenItReturns) {
 TEST_F(SupervisorTest, SlowsDownAndStopsOnAStaleMap) {
   const SupervisorConfig c = config();
   // The same motion twice (same seed): once with maps throughout, once with none after
-  // t = 0.8 s. Up to the stop time the second one covers clearly less ground.
+  // t = 0.3 s. Between the slow-down and the stop time the second one covers clearly less
+  // ground.
   const auto progress = [&](bool maps_after) {
     reset();
     Supervisor sup(model_, c);
     sup.setGoal(q_goal_, t_);
-    run(sup, 0.8);
+    run(sup, 0.3);
     EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
-    const Eigen::VectorXd q1 = arm_.q;
     const double last_map = next_map_ - kMapPeriod;
+    run(sup, last_map + c.map_slowdown_after_s, maps_after);
+    const Eigen::VectorXd q1 = arm_.q;
     run(sup, last_map + c.map_stop_after_s - 0.01, maps_after);
     EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
     return (arm_.q - q1).norm();
@@ -326,25 +334,26 @@ SupervisorConfig reflexOnly() {
 TEST_F(SupervisorTest, ReflexBackTracksWhenTheStretchIsFree) {
   Supervisor sup(model_, reflexOnly());
   sup.setGoal(q_goal_, t_);
-  run(sup, 1.5);
+  runUntilMoved(sup, 0.6);
   ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
   // Something fast comes at the tool from outside the arm's reach, where it has not been.
   const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
   const Eigen::Vector3d out = outward(tool);
-  const MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
-  run(
-      sup, t_ + 0.5, true, [&](double t) { return blob.at(*map_, t); },
-      [&] { return sup.state() == SupervisorState::kBackTracking; });
+  MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
+  const auto blobKeys = [&](double t) { return blob.at(*map_, t); };
+  run(sup, t_ + 0.5, true, blobKeys, [&] { return sup.state() == SupervisorState::kBackTracking; });
   ASSERT_EQ(sup.state(), SupervisorState::kBackTracking);
   EXPECT_EQ(sup.motions()[0].reflex_activations, 1);
   EXPECT_EQ(sup.motions()[0].backtracks, 1);
   EXPECT_EQ(sup.motions()[0].escapes, 0);
   EXPECT_TRUE(sup.lastAssessment().reflexive);
-  // It goes back: the base joint (the motion's main joint) turns back towards the start.
+  // It goes back: after braking, the base joint (the motion's main joint) ends the
+  // back-track short of where the reflex fired.
   const double q0_at_reflex = arm_.q(0);
-  run(
-      sup, t_ + 0.4, true, [&](double t) { return blob.at(*map_, t); },
-      [&] { return sup.state() != SupervisorState::kBackTracking; });
+  blob.stop_s = t_;  // the obstacle stops where it is
+  run(sup, t_ + 1.5, true, blobKeys, [&] { return sup.state() != SupervisorState::kBackTracking; });
+  EXPECT_NE(sup.state(), SupervisorState::kBackTracking);
+  EXPECT_EQ(sup.motions()[0].escapes, 0);
   EXPECT_LT(arm_.q(0), q0_at_reflex);
 }
 
@@ -353,7 +362,7 @@ TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
   c.backtrack_fraction = 0.8;  // the back-track would run through the wall below
   Supervisor sup(model_, c);
   sup.setGoal(q_goal_, t_);
-  run(sup, 1.5);
+  runUntilMoved(sup, 0.6);
   ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
   // A static obstacle halfway back along the stretch the arm came, and a fast one at the tool.
   const Eigen::Vector3d behind = model_.toolPose(arm_.q - 0.5 * (arm_.q - q_start_)).translation();

@@ -6,6 +6,7 @@
 
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -43,6 +44,11 @@ struct TrackedObstacle {
   double first_seen_s = 0.0;                           ///< stamp of the first update
   double last_seen_s = 0.0;                            ///< stamp of the latest update
   int observations = 0;                                ///< updates that saw it
+  /// The same voxels grouped by 4×4×4-voxel block, for fast distance queries: block b holds
+  /// `block_voxels[block_begin[b] .. block_begin[b + 1])` inside `block_bounds[b]`.
+  std::vector<kernels::VoxelKey> block_voxels;
+  std::vector<std::uint32_t> block_begin;
+  std::vector<Eigen::AlignedBox3d> block_bounds;
 };
 
 /// Clusters, associates and filters; deterministic. Not thread-safe (one control thread).
