@@ -298,6 +298,16 @@ int runSimExperiments(int argc, char** argv) {
     ot = (out / "exp3_danger.ot").string();
     engine::writeColorOt(e3->danger, e3->resolution_m, ot);
   }
+  // The supervisor's state changes of each experiment, for reading a run back.
+  for (const auto& e : r.experiments) {
+    std::ostringstream csv;
+    csv << "t_s,from,to,what\n";
+    for (const auto& ev : e.events) {
+      csv << std::fixed << std::setprecision(3) << ev.t_s << "," << planners::toString(ev.from)
+          << "," << planners::toString(ev.to) << ",\"" << ev.what << "\"\n";
+    }
+    io::writeFileAtomically((out / (e.name + "_events.csv")).string(), csv.str());
+  }
   nlohmann::json j = reportJson(r);
   j["files"] = {{"picture", png}, {"danger_map", ot}};
   const std::string table = tableMarkdown(r);

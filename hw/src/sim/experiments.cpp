@@ -298,6 +298,7 @@ ExperimentsReport runExperiments(const WorkcellConfig& workcell, const Experimen
               [](const auto& a, const auto& b) { return a.first < b.first; });
     res.reflex_check_us = sup.reflexCheckTimesUs();
     res.loop = loop.stats();
+    res.events = sup.events();
     res.simulated_s = loop.time();
     res.wall_s = std::chrono::duration<double>(Clock::now() - t_wall).count();
     report.experiments.push_back(std::move(res));

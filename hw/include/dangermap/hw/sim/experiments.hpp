@@ -126,8 +126,9 @@ struct ExperimentResult {
   double resolution_m = 0.05;
   double simulated_s = 0.0;
   double wall_s = 0.0;
-  ClosedLoopStats loop;                ///< frames, maps and wall times by stage
-  std::vector<float> reflex_check_us;  ///< compute time of every reflex check
+  ClosedLoopStats loop;                           ///< frames, maps and wall times by stage
+  std::vector<planners::SupervisorEvent> events;  ///< the supervisor's state changes
+  std::vector<float> reflex_check_us;             ///< compute time of every reflex check
 };
 
 /// The outcome of a run.
