@@ -255,6 +255,9 @@ int runSimExperiments(int argc, char** argv) {
                [&](const std::string& v) { in.seed = std::stoull(v); });
   flags.option("--warmup", "S", "simulated seconds of mapping before the first motion (default 30)",
                [&](const std::string& v) { cfg.warmup_s = std::stod(v); });
+  flags.option("--leg-timeout", "S",
+               "simulated seconds after which a leg is abandoned (default 120)",
+               [&](const std::string& v) { cfg.leg_timeout_s = std::stod(v); });
   flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
                [&](const std::string& v) { in.workcell_path = v; });
   flags.option("--config", "FILE", "engine YAML (default: built-in = config/dangermap.yaml)",

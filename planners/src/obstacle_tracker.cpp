@@ -15,6 +15,10 @@ void ObstacleTrackerConfig::validate() const {
   if (!(gate_m > 0.0) || !std::isfinite(gate_m)) {
     throw makeError("ObstacleTrackerConfig: gate_m must be finite and > 0, got ", gate_m);
   }
+  if (!(velocity_baseline_s >= 0.0) || !std::isfinite(velocity_baseline_s)) {
+    throw makeError("ObstacleTrackerConfig: velocity_baseline_s must be >= 0, got ",
+                    velocity_baseline_s);
+  }
   if (!(velocity_gain > 0.0 && velocity_gain <= 1.0)) {
     throw makeError("ObstacleTrackerConfig: velocity_gain must be in (0, 1], got ", velocity_gain);
   }
@@ -178,12 +182,28 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     if (track_used[p.track] || meas_used[p.m]) continue;
     track_used[p.track] = meas_used[p.m] = 1;
     TrackedObstacle& tr = tracks_[p.track];
-    const double since = stamp_s - tr.last_seen_s;
-    const Eigen::Vector3d measured = (meas[p.m].centroid - tr.centroid) / since;
-    tr.velocity =
-        tr.observations == 1
-            ? measured
-            : Eigen::Vector3d(tr.velocity + config_.velocity_gain * (measured - tr.velocity));
+    // Velocity over the baseline: against the newest recent centroid at least that old.
+    const Eigen::Vector3d& c_new = meas[p.m].centroid;
+    const std::pair<double, Eigen::Vector3d>* ref = nullptr;
+    for (auto it = tr.recent.rbegin(); it != tr.recent.rend(); ++it) {
+      if (stamp_s - it->first >= config_.velocity_baseline_s) {
+        ref = &*it;
+        break;
+      }
+    }
+    if (ref != nullptr) {
+      const Eigen::Vector3d measured = (c_new - ref->second) / (stamp_s - ref->first);
+      tr.velocity =
+          !tr.has_velocity
+              ? measured
+              : Eigen::Vector3d(tr.velocity + config_.velocity_gain * (measured - tr.velocity));
+      tr.has_velocity = true;
+    }
+    tr.recent.emplace_back(stamp_s, c_new);
+    const double keep_s = std::max(2.0 * config_.velocity_baseline_s, 0.2);
+    std::size_t drop = 0;
+    while (drop + 1 < tr.recent.size() && stamp_s - tr.recent[drop + 1].first >= keep_s) ++drop;
+    tr.recent.erase(tr.recent.begin(), tr.recent.begin() + static_cast<std::ptrdiff_t>(drop));
     tr.centroid = meas[p.m].centroid;
     tr.bounds = meas[p.m].bounds;
     tr.voxels = std::move(found[p.m]);
@@ -208,6 +228,7 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     tr.bounds = meas[m].bounds;
     tr.first_seen_s = tr.last_seen_s = stamp_s;
     tr.observations = 1;
+    tr.recent.emplace_back(stamp_s, tr.centroid);
     next.push_back(std::move(tr));
   }
   std::sort(next.begin(), next.end(),

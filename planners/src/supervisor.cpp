@@ -10,6 +10,7 @@
 #include <optional>
 #include <thread>
 
+#include "dangermap/engine/danger_map.hpp"
 #include "dangermap/error.hpp"
 #include "dangermap/planners/collision_checker.hpp"
 #include "dangermap/planners/reactive_planner.hpp"
@@ -324,6 +325,20 @@ struct Supervisor::Impl {
     return *checker;
   }
 
+  // Self-collision and the table (an empty map), built on first use: the escape's check.
+  std::unique_ptr<engine::DangerMap> empty_map;
+  std::unique_ptr<CollisionChecker> self_checker;
+  const CollisionChecker& selfChecker() {
+    if (!self_checker) {
+      empty_map = std::make_unique<engine::DangerMap>(map->config());
+      CollisionCheckerConfig cc = config.planning.collision;
+      cc.occupied_now_obstacles = false;
+      cc.obstacle_min_cost = 2.0f;
+      self_checker = std::make_unique<CollisionChecker>(model, *empty_map, cc);
+    }
+    return *self_checker;
+  }
+
   bool pathFree(const JointPath& p, const Eigen::VectorXd& q_now) {
     if (p.empty()) return false;
     return !firstBlockedMotion(currentChecker(), p, q_now, 0).has_value();
@@ -635,7 +650,8 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
       Eigen::VectorXd qd = escapeVelocity(model, fb.q, escape_link, escape_point_link,
                                           escape_direction, config.escape_speed_m_s, qd_reflex);
       // Never escape into the table, the robot itself or other voxels.
-      if (currentChecker().check(fb.q + 0.1 * qd) != Contact::kNone) {
+      const Eigen::VectorXd ahead = fb.q + 0.1 * qd;
+      if (currentChecker().check(ahead) != Contact::kNone || !selfChecker().isFree(ahead)) {
         transition(SupervisorState::kReplanning, now, "escape blocked");
         break;
       }

@@ -8,6 +8,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "dangermap/kernels/types.hpp"
@@ -27,6 +28,11 @@ struct ObstacleTrackerConfig {
   /// Weight of a new velocity measurement in the exponential filter, (0, 1]: v ← v + w·(m − v).
   double velocity_gain = 0.5;
   double max_track_age_s = 0.5;  ///< a track unseen for longer is dropped
+  /// A velocity measurement compares the centroid with the track's newest centroid at least
+  /// this much older (seconds). The occupied-now layer changes camera by camera, so centroids
+  /// of successive updates jitter by centimetres a few milliseconds apart; over 0.1 s that
+  /// jitter is a few cm/s instead of metres per second.
+  double velocity_baseline_s = 0.1;
   /// Voxels whose centre is at or below this height (base frame, metres) are not obstacles:
   /// the surface the robot stands on. −inf keeps every voxel.
   double ignore_at_or_below_z_m = -std::numeric_limits<double>::infinity();
@@ -39,11 +45,15 @@ struct TrackedObstacle {
   int id = 0;                                          ///< stable across updates
   std::vector<kernels::VoxelKey> voxels;               ///< the cluster, sorted
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< mean voxel centre, base frame
-  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();  ///< filtered, m/s (0 until seen twice)
-  Eigen::AlignedBox3d bounds;                          ///< of the voxel boxes, base frame
-  double first_seen_s = 0.0;                           ///< stamp of the first update
-  double last_seen_s = 0.0;                            ///< stamp of the latest update
-  int observations = 0;                                ///< updates that saw it
+  /// Filtered, m/s: 0 until the track is `velocity_baseline_s` old (`has_velocity`).
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  bool has_velocity = false;   ///< a velocity has been measured
+  Eigen::AlignedBox3d bounds;  ///< of the voxel boxes, base frame
+  double first_seen_s = 0.0;   ///< stamp of the first update
+  double last_seen_s = 0.0;    ///< stamp of the latest update
+  int observations = 0;        ///< updates that saw it
+  /// Recent (stamp, centroid) pairs, oldest first, for the velocity baseline.
+  std::vector<std::pair<double, Eigen::Vector3d>> recent;
   /// The same voxels grouped by 4×4×4-voxel block, for fast distance queries: block b holds
   /// `block_voxels[block_begin[b] .. block_begin[b + 1])` inside `block_bounds[b]`.
   std::vector<kernels::VoxelKey> block_voxels;
