@@ -121,6 +121,23 @@ TEST(ClosedLoop, StopsTheArmWhenTheRobotStateIsLost) {
   for (double v : qd) EXPECT_EQ(v, 0.0);
 }
 
+TEST(Intrusion, TheReflexReactsToAHandAppearingNearTheMovingArm) {
+  IntrusionConfig ic;
+  ic.trials = 1;
+  ic.warmup_s = 0.5;
+  ic.trial_s = 3.0;
+  const IntrusionReport r = runIntrusion(oneCameraCell(4), ic);
+  ASSERT_EQ(r.trials.size(), 1u);
+  const IntrusionTrial& t = r.trials[0];
+  EXPECT_GE(t.first_frame_s, t.appear_s);  // a camera saw it
+  EXPECT_GE(t.first_reflex_s, t.first_frame_s);
+  // The velocity needs a 0.1 s baseline (ObstacleTrackerConfig): the reflex fires within
+  // that plus two camera periods of the first frame that shows the hand.
+  EXPECT_GT(t.reaction_s, 0.0);
+  EXPECT_LT(t.reaction_s, 0.1 + 2.0 / 30.0 + 0.03);
+  EXPECT_FALSE(r.reflex_check_us.empty());
+}
+
 TEST(CautiousHumans, TheHandStaysAwayFromTheArm) {
   // A hand scripted straight through the tool of the resting arm.
   WorkcellConfig wc = paperWorkcell(urdfPath(), 0);

@@ -368,10 +368,9 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
       Eigen::Vector3d v = Eigen::Vector3d::Zero();
       if (t >= out.appear_s) {
         if (!placed) {
+          // Where the tool is as the hand appears: the controller's latest state.
           const Eigen::Vector3d tool =
-              cell.robot()
-                  .toolPose(toVector(cell.jointStateAt(std::min(t, cell.time()))))
-                  .translation();
+              cell.robot().toolPose(toVector(cell.controller().status().q)).translation();
           const Eigen::Vector3d u(std::cos(elevation) * std::cos(azimuth),
                                   std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
           p0 = tool + config.appear_distance_m * u;
