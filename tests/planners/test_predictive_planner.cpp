@@ -65,7 +65,12 @@ TEST_F(PlannerTest, HighDangerIsAvoidedWhenTheDetourIsCheaper) {
   // Fig. 4c: a band of danger across the straight motion at the forearm's height, which
   // the arm can pass under.
   test::addDangerBox(map_, {0.2, -0.45, 0.4}, {1.0, 0.45, 0.6}, 0.999f);
-  PredictivePlanner planner(model_, map_);
+  // The danger-avoiding runs are limited in CPU time; under a sanitizer the same search
+  // takes several times longer, so give them room (the query still stops at K solutions).
+  PlannerConfig config;
+  config.avoid_run_time_s = 0.5;
+  config.planning_time_s = 10.0;
+  PredictivePlanner planner(model_, map_, config);
   const CostSplit straight = planner.cost().motionCost(sideA(), sideB());
   ASSERT_GT(straight.danger, 0.05);
   const PlanResult r = planner.plan(sideA(), PlanningGoal::atJoints(sideB()));
