@@ -76,14 +76,13 @@ HumanMotionFn CautiousHumans::motionFunction() {
   return [this](std::size_t index, double t_s) { return at(index, t_s); };
 }
 
-HumanArmState CautiousHumans::armFromHand(std::size_t index, const Eigen::Vector3d& hand,
-                                          const Eigen::Vector3d& velocity) const {
-  const HumanArm& arm = workcell_.scenario().humans[index];
+HumanArmState humanArmFromHand(const HumanArm& arm, const Eigen::Vector3d& hand_base,
+                               const Eigen::Vector3d& velocity_base) {
   const Eigen::Vector3d dir = arm.elbow_direction_base.normalized();
   HumanArmState s;
-  s.hand_centre_base = hand;
-  s.hand_velocity_base = velocity;
-  s.wrist_base = hand + arm.wrist_offset_m * dir;
+  s.hand_centre_base = hand_base;
+  s.hand_velocity_base = velocity_base;
+  s.wrist_base = hand_base + arm.wrist_offset_m * dir;
   s.elbow_base = s.wrist_base + arm.forearm_length_m * dir;
   return s;
 }
@@ -116,12 +115,13 @@ void CautiousHumans::stepTo(double t_s) {
       Eigen::Vector3d step = scripted.hand_centre_base - hand;
       const double max_step = config_.max_hand_speed_m_s * dt;
       if (step.norm() > max_step) step *= max_step / step.norm();
-      HumanArmState candidate = armFromHand(i, hand + step, dt > 0.0 ? step / dt : step);
+      HumanArmState candidate =
+          humanArmFromHand(humans[i], hand + step, dt > 0.0 ? step / dt : step);
       if (config_.keep_away_m > 0.0) {
         const double now = clearance(i, last.states[i], body);
         const double then = clearance(i, candidate, body);
         if (then < config_.keep_away_m && then < now) {
-          candidate = armFromHand(i, hand, Eigen::Vector3d::Zero());
+          candidate = humanArmFromHand(humans[i], hand, Eigen::Vector3d::Zero());
         }
       }
       next.states.push_back(candidate);
@@ -146,7 +146,8 @@ HumanArmState CautiousHumans::at(std::size_t index, double t_s) {
   const Eigen::Vector3d hand =
       a.states[index].hand_centre_base +
       w * (b.states[index].hand_centre_base - a.states[index].hand_centre_base);
-  return armFromHand(index, hand, b.states[index].hand_velocity_base);
+  return humanArmFromHand(workcell_.scenario().humans[index], hand,
+                          b.states[index].hand_velocity_base);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -363,7 +363,6 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
     Eigen::Vector3d p0 = hidden, dir = Eigen::Vector3d::Zero();
     const Workcell& cell = loop.workcell();
     loop.workcell().setHumanMotion([&](std::size_t, double t) {
-      HumanArmState s;
       Eigen::Vector3d hand = hidden;
       Eigen::Vector3d v = Eigen::Vector3d::Zero();
       if (t >= out.appear_s) {
@@ -383,12 +382,7 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
         hand = p0 + travelled * dir;
         if (travelled < config.approach_m) v = config.hand_speed_m_s * dir;
       }
-      const Eigen::Vector3d d = arm.elbow_direction_base.normalized();
-      s.hand_centre_base = hand;
-      s.hand_velocity_base = v;
-      s.wrist_base = hand + arm.wrist_offset_m * d;
-      s.elbow_base = s.wrist_base + arm.forearm_length_m * d;
-      return s;
+      return humanArmFromHand(arm, hand, v);
     });
 
     double min_sep = std::numeric_limits<double>::infinity();

@@ -37,6 +37,12 @@ struct CautionConfig {
   void validate() const;
 };
 
+/// The arm's state with its hand centre at `hand_base` moving at `velocity_base`: the
+/// forearm from the wrist (`wrist_offset_m` from the hand along `elbow_direction_base`) a
+/// further `forearm_length_m` on, as `humanArmAt` builds it.
+HumanArmState humanArmFromHand(const HumanArm& arm, const Eigen::Vector3d& hand_base,
+                               const Eigen::Vector3d& velocity_base);
+
 /// The humans of a workcell under `CautionConfig`, stepped lazily as the workcell asks for
 /// them (install with `Workcell::setHumanMotion(humans.motionFunction())`). Not thread-safe.
 class CautiousHumans {
@@ -54,8 +60,6 @@ class CautiousHumans {
     std::vector<HumanArmState> states;
   };
   void stepTo(double t_s);
-  HumanArmState armFromHand(std::size_t index, const Eigen::Vector3d& hand,
-                            const Eigen::Vector3d& velocity) const;
   double clearance(std::size_t index, const HumanArmState& s,
                    const std::vector<kernels::CapsuleD>& body) const;
 
