@@ -11,6 +11,7 @@
 #include <utility>
 #include <vector>
 
+#include "compaction_table.hpp"
 #include "cpu_features.hpp"
 #include "dangermap/error.hpp"
 
@@ -320,22 +321,7 @@ void buildGridForK(const PointsSoA& in, const std::vector<std::uint32_t>& finite
 // at most `tau` (NaN padding never passes).
 
 #ifdef DANGERMAP_X86
-struct PermuteTable {
-  std::uint32_t lanes[256][8];
-};
-
-constexpr PermuteTable makePermuteTable() {
-  PermuteTable t{};
-  for (int m = 0; m < 256; ++m) {
-    int out = 0;
-    for (int b = 0; b < 8; ++b) {
-      if ((m >> b) & 1) t.lanes[m][out++] = static_cast<std::uint32_t>(b);
-    }
-  }
-  return t;
-}
-
-alignas(32) constexpr PermuteTable kPermute = makePermuteTable();
+using detail::kPermute;  // compaction_table.hpp
 
 __attribute__((target("avx2"))) std::size_t collectNearAvx2(const float* cx, const float* cy,
                                                             const float* cz, std::size_t m,
