@@ -78,7 +78,7 @@ void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
     kv2.push_back(std::move(g));
   }
   engine::IntegratorConfig cfg;
-  cfg.num_threads = 1;
+  cfg.num_threads = static_cast<int>(state.range(0));
   cfg.preprocess.downsample = false;
   cfg.preprocess.outlier_stage = engine::OutlierStage::kOff;
   cfg.preprocess.cropped_points_clear_space = false;
@@ -86,18 +86,28 @@ void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
   engine::Integrator integ(cfg);
   double stamp = 0.0;
   std::size_t i = 0;
+  double pre_ms = 0.0, free_ms = 0.0, apply_ms = 0.0;
   for (auto _ : state) {
     kernels::Frame& f = kv2[i++ % kv2.size()];  // restamped in place: no copy in the loop
     stamp += 1.0 / 15.0;
     f.stamp_s = stamp;
-    benchmark::DoNotOptimize(integ.integrate(f));
+    const auto st = integ.integrate(f);
+    pre_ms += st.preprocess_ms;
+    free_ms += st.freespace_ms;
+    apply_ms += st.apply_ms;
   }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["pre_ms"] = pre_ms / n;
+  state.counters["free_ms"] = free_ms / n;
+  state.counters["apply_ms"] = apply_ms / n;
 }
-BENCHMARK(BM_IntegrateKinectV2Comparison)->Unit(benchmark::kMillisecond);
+// Argument: threads.
+BENCHMARK(BM_IntegrateKinectV2Comparison)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 // A fixed number of frames, so that instruction counts (valgrind --tool=callgrind) compare
 // between builds: the map, and with it the work per frame, grows over the first frames.
 BENCHMARK(BM_IntegrateKinectV2Comparison)
     ->Name("BM_IntegrateKinectV2Comparison/60frames")
+    ->Arg(1)
     ->Iterations(60)
     ->Unit(benchmark::kMillisecond);
 

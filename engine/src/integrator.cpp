@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <unordered_set>
 
 #include "dangermap/error.hpp"
@@ -137,6 +138,8 @@ struct Integrator::Scratch {
   std::vector<std::uint32_t> far_stamp;
   std::vector<VoxelKey> pass_voxels;
   std::vector<std::uint32_t> slot_of_point;
+  std::vector<std::uint8_t> cell_mark;  // per workspace cell (+ slab dummies); zero between frames
+  std::vector<std::vector<std::uint32_t>> slab_cells;  // uniqueCellsAscending, per slab
   std::vector<kernels::Capsule> body;  // the robot at this frame's stamp (self-filter)
   std::unique_ptr<kernels::CapsuleScene> body_scene;  // SelfFilterMode::kRayMask
   std::vector<std::uint8_t> body_mask;                // per input point: the robot's
@@ -145,6 +148,8 @@ struct Integrator::Scratch {
   std::vector<VoxelKey> box_keys;
   std::vector<kernels::Segment> segments;
   std::vector<std::uint8_t> crossed;
+  std::vector<const VoxelBlock*> costed_blocks;  // projective: blocks with costed voxels
+  std::vector<std::vector<VoxelKey>> task_free;  // projective: seen-free voxels per task
 };
 
 struct Integrator::Impl {
@@ -204,6 +209,65 @@ inline std::uint64_t packKey(const VoxelKey& k) {
 }
 
 }  // namespace
+
+// The unique cells of lin[0, n) (kNoCell skipped), in ascending order, into s.unique_cells;
+// their occ_stamp entries set to gen; returns the count. The cube is split into slabs, one
+// task each: a task marks the cells of its own slab (every point is read, only the slab's
+// marks are written, so no two tasks write the same byte) and then collects its marks in
+// order. The result is the sorted set whatever the number of slabs or threads. Branch-free
+// marking: points outside the slab write a byte of their own (the slab's dummy).
+std::size_t uniqueCellsAscending(Integrator::Scratch& s, std::size_t cell_count, std::size_t n,
+                                 std::uint32_t gen) {
+  constexpr std::size_t kDummyStride = 64;  // one cache line per slab's dummy byte
+  const std::size_t padded = (cell_count + 7) & ~std::size_t{7};
+  const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
+  // One slab per thread (every task reads all points, so more slabs only add reads), of at
+  // least 32768 cells, a multiple of 64 each (whole words, whole cache lines).
+  const std::size_t slabs = std::min<std::size_t>(static_cast<std::size_t>(threads),
+                                                  std::max<std::size_t>(1, padded / 32768));
+  const std::size_t slab_len = ((padded + slabs - 1) / slabs + 63) & ~std::size_t{63};
+  const std::size_t mark_size = padded + (slabs + 1) * kDummyStride;
+  if (s.cell_mark.size() < mark_size) s.cell_mark.assign(mark_size, 0);  // all zero between frames
+  if (s.slab_cells.size() < slabs) s.slab_cells.resize(slabs);
+  std::uint8_t* mark = s.cell_mark.data();
+  const std::uint32_t* lin = s.slot_of_point.data();
+  std::uint32_t* occ = s.occ_stamp.data();
+  auto slabTask = [&](std::size_t p) {
+    const std::size_t b = std::min(padded, p * slab_len), e = std::min(padded, b + slab_len);
+    const auto b32 = static_cast<std::uint32_t>(b);
+    const auto len = static_cast<std::uint32_t>(e - b);
+    const auto dummy = static_cast<std::uint32_t>(padded + (p + 1) * kDummyStride);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::uint32_t c = lin[i];
+      mark[c - b32 < len ? c : dummy] = 1;  // kNoCell - b wraps past len
+    }
+    std::vector<std::uint32_t>& out = s.slab_cells[p];
+    out.clear();
+    for (std::size_t w = b; w < e; w += 8) {
+      std::uint64_t word;
+      std::memcpy(&word, mark + w, 8);
+      if (word == 0) continue;
+      std::memset(mark + w, 0, 8);
+      while (word) {  // each marked byte holds 1: one bit per cell
+        const auto c = static_cast<std::uint32_t>(w + (__builtin_ctzll(word) >> 3));
+        word &= word - 1;
+        out.push_back(c);
+        occ[c] = gen;
+      }
+    }
+  };
+  if (slabs == 1) {
+    slabTask(0);
+  } else {
+    tbb::parallel_for(std::size_t{0}, slabs, slabTask);
+  }
+  std::size_t nu = 0;
+  for (std::size_t p = 0; p < slabs; ++p) {
+    std::copy(s.slab_cells[p].begin(), s.slab_cells[p].end(), s.unique_cells.begin() + nu);
+    nu += s.slab_cells[p].size();
+  }
+  return nu;
+}
 
 // One pass over the frame's base-frame points (s.all): workspace points give unique voxels
 // (with their centroids), the others pass-through voxels or rays; then the centroid outlier
@@ -365,14 +429,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       sc[j] = count;
     }
   } else {
-    for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t cell = lin[i];
-      if (cell == run) continue;
-      run = cell;
-      if (cell == kNotInside || occ[cell] == gen) continue;
-      occ[cell] = gen;
-      cells[nu++] = cell;
-    }
+    nu = uniqueCellsAscending(s, ws.cellCount(), n, gen);
   }
   // Exact mode without downsampling casts a ray to every workspace point.
   const bool point_rays = exact && !centroids && build_rays;
@@ -628,7 +685,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       s.part_pixel[q].clear();
       s.part_stats[q] =
           kernels::transformCropRange(f.points, q * kRange, (q + 1) * kRange, T, range_only,
-                                      s.part[q], track_pixels ? &s.part_pixel[q] : nullptr);
+                                      s.part[q], keep_index ? &s.part_pixel[q] : nullptr);
     });
     std::vector<std::size_t>& offset = s.part_offset;
     offset.assign(parts + 1, 0);
@@ -913,8 +970,16 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const std::size_t npx = static_cast<std::size_t>(f.camera.width) * f.camera.height;
       // One ray per valid pixel: to its point; cut at max_range; a pixel outside the crop
       // only when cropped points clear space. Pixels index into s.all; depth -1 = no ray.
-      s.px_depth.assign(npx, -1.0f);
+      // Each chunk first fills its own stretch of pixels with -1 (from its first point's pixel
+      // to the next chunk's), so that the whole image is written once, on the threads.
+      s.px_depth.resize(npx);
       s.px_index.resize(npx);
+      if (s.all.empty()) std::fill(s.px_depth.begin(), s.px_depth.end(), -1.0f);
+      auto clearPixels = [&](std::size_t begin, std::size_t end) {
+        const std::size_t p0 = begin == 0 ? 0 : s.all_pixel[begin];
+        const std::size_t p1 = end == s.all.size() ? npx : s.all_pixel[end];
+        std::fill(s.px_depth.begin() + p0, s.px_depth.begin() + p1, -1.0f);
+      };
       // The fused pass already knows which points the crop dropped (kNoCell).
       const bool have_cells = fused && s.slot_of_point.size() == s.all.size();
       const bool crop_sphere = pre.crop.radius_m > 0.0f;
@@ -924,6 +989,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       std::atomic<std::size_t> pixel_rays{0};
       tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.all.size(), 8192),
                         [&](const tbb::blocked_range<std::size_t>& r) {
+                          clearPixels(r.begin(), r.end());
                           std::size_t rays_here = 0;
                           if (max_range < 0.0 && (pre.cropped_points_clear_space || have_cells)) {
                             // The common case without per-point geometry: the same entries as
@@ -1019,122 +1085,138 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           c = row[tu] > c ? row[tu] : c;
         }
       }
-      s.box_keys.clear();
-      map_.forEachCosted([&](const VoxelKey& k, float) {
-        if (!isOccupiedThisFrame(k)) s.box_keys.push_back(k);
-      });
-      s.crossed.assign(s.box_keys.size(), 0);
       const Eigen::Isometry3f T_cam_base = T.inverse();
       const float fx = static_cast<float>(f.camera.fx), fy = static_cast<float>(f.camera.fy);
       const float cx = static_cast<float>(f.camera.cx), cy = static_cast<float>(f.camera.cy);
       const int W = f.camera.width, H = f.camera.height;
       const float fres = static_cast<float>(res);
-      tbb::parallel_for(
-          tbb::blocked_range<std::size_t>(0, s.box_keys.size(), 64),
-          [&](const tbb::blocked_range<std::size_t>& r) {
-            for (std::size_t b = r.begin(); b != r.end(); ++b) {
-              const VoxelKey k = s.box_keys[b];
-              // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
-              const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
-                                       static_cast<float>(k.z * res));
-              const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
-              float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
-              bool behind = false, all_behind = true;
-              float zmin = std::numeric_limits<float>::infinity();
-              for (int corner = 0; corner < 8; ++corner) {
-                const Eigen::Vector3f p((corner & 1) ? hi.x() : lo.x(),
-                                        (corner & 2) ? hi.y() : lo.y(),
-                                        (corner & 4) ? hi.z() : lo.z());
-                const Eigen::Vector3f q = T_cam_base * p;
-                zmin = std::min(zmin, q.z());
-                if (q.z() <= 1e-4f) {
-                  behind = true;
+      // Whether a ray crosses the box of costed voxel k (not occupied this frame).
+      auto boxSeenFree = [&](const VoxelKey& k) {
+        // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
+        const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
+                                 static_cast<float>(k.z * res));
+        const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
+        float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
+        bool behind = false, all_behind = true;
+        float zmin = std::numeric_limits<float>::infinity();
+        for (int corner = 0; corner < 8; ++corner) {
+          const Eigen::Vector3f p((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
+                                  (corner & 4) ? hi.z() : lo.z());
+          const Eigen::Vector3f q = T_cam_base * p;
+          zmin = std::min(zmin, q.z());
+          if (q.z() <= 1e-4f) {
+            behind = true;
+            continue;
+          }
+          all_behind = false;
+          const float uu = fx * q.x() / q.z() + cx, vv = fy * q.y() / q.z() + cy;
+          umin = std::min(umin, uu);
+          umax = std::max(umax, uu);
+          vmin = std::min(vmin, vv);
+          vmax = std::max(vmax, vv);
+        }
+        if (all_behind) return false;
+        int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
+        if (!behind) {  // a box straddling the image plane searches the whole image
+          u0 = std::max(0, static_cast<int>(std::floor(umin)) - 2);
+          u1 = std::min(W - 1, static_cast<int>(std::ceil(umax)) + 2);
+          v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
+          v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
+        }
+        // The depths come from the camera frame and the box from the base frame: a
+        // millimetre of slack keeps rounding from dropping a ray that grazes the box.
+        const float zcut = zmin - 1e-3f;
+        // A ray that ends before the box's nearest depth cannot cross it: whole tiles
+        // are skipped on their deepest ray, then pixels on their own depth.
+        // Whether the ray of pixel p crosses the box (and does not end in it).
+        auto crosses = [&](std::size_t p) {
+          if (!(s.px_depth[p] >= zcut)) return false;
+          const std::uint32_t ray = s.px_index[p];
+          const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+          return segmentCrossesBox(origin, e, lo, hi) &&
+                 !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
+        };
+        // Most boxes that are seen free are crossed by the ray through their centre's
+        // pixel; try it before scanning the footprint (the answer is the same: that
+        // pixel is part of the scan).
+        bool found = false;
+        const Eigen::Vector3f qc = T_cam_base * (lo + Eigen::Vector3f::Constant(0.5f * fres));
+        if (qc.z() > 1e-4f) {
+          const float uc = fx * qc.x() / qc.z() + cx, vc = fy * qc.y() / qc.z() + cy;
+          // Any pixel of the footprint would do as the probe: rounding by truncation,
+          // and only inside the image, where the conversion cannot overflow.
+          if (uc >= 0.0f && vc >= 0.0f && uc < static_cast<float>(W) &&
+              vc < static_cast<float>(H)) {
+            const int ui = static_cast<int>(uc + 0.5f), vi = static_cast<int>(vc + 0.5f);
+            if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
+              found = crosses(static_cast<std::size_t>(vi) * W + ui);
+            }
+          }
+        }
+        // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
+        // decides, so the order of the scan does not change the answer.
+        const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
+        const int tu0 = u0 >> kTileShift, tu1 = u1 >> kTileShift;
+        for (int cv = tv0 >> kCoarseShift; cv <= (tv1 >> kCoarseShift) && !found; ++cv) {
+          for (int cu = tu0 >> kCoarseShift; cu <= (tu1 >> kCoarseShift) && !found; ++cu) {
+            if (!(s.coarse_depth[static_cast<std::size_t>(cv) * coarse_w + cu] >= zcut)) {
+              continue;
+            }
+            const int tva = std::max(tv0, cv << kCoarseShift);
+            const int tvb = std::min(tv1, ((cv + 1) << kCoarseShift) - 1);
+            const int tua = std::max(tu0, cu << kCoarseShift);
+            const int tub = std::min(tu1, ((cu + 1) << kCoarseShift) - 1);
+            for (int tv = tva; tv <= tvb && !found; ++tv) {
+              for (int tu = tua; tu <= tub && !found; ++tu) {
+                if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
                   continue;
                 }
-                all_behind = false;
-                const float uu = fx * q.x() / q.z() + cx, vv = fy * q.y() / q.z() + cy;
-                umin = std::min(umin, uu);
-                umax = std::max(umax, uu);
-                vmin = std::min(vmin, vv);
-                vmax = std::max(vmax, vv);
-              }
-              if (all_behind) continue;
-              int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
-              if (!behind) {  // a box straddling the image plane searches the whole image
-                u0 = std::max(0, static_cast<int>(std::floor(umin)) - 2);
-                u1 = std::min(W - 1, static_cast<int>(std::ceil(umax)) + 2);
-                v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
-                v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
-              }
-              // The depths come from the camera frame and the box from the base frame: a
-              // millimetre of slack keeps rounding from dropping a ray that grazes the box.
-              const float zcut = zmin - 1e-3f;
-              // A ray that ends before the box's nearest depth cannot cross it: whole tiles
-              // are skipped on their deepest ray, then pixels on their own depth.
-              // Whether the ray of pixel p crosses the box (and does not end in it).
-              auto crosses = [&](std::size_t p) {
-                if (!(s.px_depth[p] >= zcut)) return false;
-                const std::uint32_t ray = s.px_index[p];
-                const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-                return segmentCrossesBox(origin, e, lo, hi) &&
-                       !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
-              };
-              // Most boxes that are seen free are crossed by the ray through their centre's
-              // pixel; try it before scanning the footprint (the answer is the same: that
-              // pixel is part of the scan).
-              bool found = false;
-              const Eigen::Vector3f qc = T_cam_base * (lo + Eigen::Vector3f::Constant(0.5f * fres));
-              if (qc.z() > 1e-4f) {
-                const float uc = fx * qc.x() / qc.z() + cx, vc = fy * qc.y() / qc.z() + cy;
-                // Any pixel of the footprint would do as the probe: rounding by truncation,
-                // and only inside the image, where the conversion cannot overflow.
-                if (uc >= 0.0f && vc >= 0.0f && uc < static_cast<float>(W) &&
-                    vc < static_cast<float>(H)) {
-                  const int ui = static_cast<int>(uc + 0.5f), vi = static_cast<int>(vc + 0.5f);
-                  if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
-                    found = crosses(static_cast<std::size_t>(vi) * W + ui);
-                  }
-                }
-              }
-              // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
-              // decides, so the order of the scan does not change the answer.
-              const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
-              const int tu0 = u0 >> kTileShift, tu1 = u1 >> kTileShift;
-              for (int cv = tv0 >> kCoarseShift; cv <= (tv1 >> kCoarseShift) && !found; ++cv) {
-                for (int cu = tu0 >> kCoarseShift; cu <= (tu1 >> kCoarseShift) && !found; ++cu) {
-                  if (!(s.coarse_depth[static_cast<std::size_t>(cv) * coarse_w + cu] >= zcut)) {
-                    continue;
-                  }
-                  const int tva = std::max(tv0, cv << kCoarseShift);
-                  const int tvb = std::min(tv1, ((cv + 1) << kCoarseShift) - 1);
-                  const int tua = std::max(tu0, cu << kCoarseShift);
-                  const int tub = std::min(tu1, ((cu + 1) << kCoarseShift) - 1);
-                  for (int tv = tva; tv <= tvb && !found; ++tv) {
-                    for (int tu = tua; tu <= tub && !found; ++tu) {
-                      if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
-                        continue;
-                      }
-                      const int va = std::max(v0, tv << kTileShift);
-                      const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
-                      const int ua = std::max(u0, tu << kTileShift);
-                      const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
-                      for (int v = va; v <= vb && !found; ++v) {
-                        for (int uu = ua; uu <= ub; ++uu) {
-                          if (crosses(static_cast<std::size_t>(v) * W + uu)) {
-                            found = true;
-                            break;
-                          }
-                        }
-                      }
+                const int va = std::max(v0, tv << kTileShift);
+                const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
+                const int ua = std::max(u0, tu << kTileShift);
+                const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
+                for (int v = va; v <= vb && !found; ++v) {
+                  for (int uu = ua; uu <= ub; ++uu) {
+                    if (crosses(static_cast<std::size_t>(v) * W + uu)) {
+                      found = true;
+                      break;
                     }
                   }
                 }
               }
-              if (found) s.crossed[b] = 1;
             }
-          });
-      for (std::size_t i = 0; i < s.box_keys.size(); ++i) {
-        if (s.crossed[i]) u.observed_free.push_back(s.box_keys[i]);
+          }
+        }
+        return found;
+      };
+      // Over the costed blocks in tasks of a fixed size, each collecting the voxels seen free
+      // in block order; joined in task order, that is forEachCosted's order.
+      s.costed_blocks.clear();
+      map_.grid().forEachBlock([&](const VoxelBlock& b) {
+        if (b.costed_count > 0) s.costed_blocks.push_back(&b);
+      });
+      constexpr std::size_t kBlocksPerTask = 8;
+      const std::size_t tasks = (s.costed_blocks.size() + kBlocksPerTask - 1) / kBlocksPerTask;
+      if (s.task_free.size() < tasks) s.task_free.resize(tasks);
+      tbb::parallel_for(std::size_t{0}, tasks, [&](std::size_t t) {
+        std::vector<VoxelKey>& out = s.task_free[t];
+        out.clear();
+        const std::size_t end = std::min(s.costed_blocks.size(), (t + 1) * kBlocksPerTask);
+        for (std::size_t j = t * kBlocksPerTask; j < end; ++j) {
+          const VoxelBlock& b = *s.costed_blocks[j];
+          for (int w = 0; w < kBlockVoxels / 64; ++w) {
+            std::uint64_t bits = b.costed_bits[w];
+            while (bits) {
+              const int i = w * 64 + __builtin_ctzll(bits);
+              bits &= bits - 1;
+              const VoxelKey k = voxelKeyOf(b.key, i);
+              if (!isOccupiedThisFrame(k) && boxSeenFree(k)) out.push_back(k);
+            }
+          }
+        }
+      });
+      for (std::size_t t = 0; t < tasks; ++t) {
+        u.observed_free.insert(u.observed_free.end(), s.task_free[t].begin(), s.task_free[t].end());
       }
     }
   }

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <set>
 #include <thread>
+#include <tuple>
 
 #include "common/octomap_keys.hpp"
 #include "common/synthetic.hpp"
@@ -276,6 +277,59 @@ TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
     two.integrate(f);
   }
   EXPECT_EQ(costs(one.map()), costs(two.map()));
+}
+
+// Every parallel stage (transform ranges, endpoint dedup by slabs, projective free space by
+// block tasks) against the one-thread run: the same map, voxel for voxel and in the same
+// order, the same stamps and the same per-frame counts, in each mode and backend and with the
+// default pipeline. Frames of 256×200 pixels, so that the transform splits into ranges.
+TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
+  std::vector<Frame> frames;
+  const Eigen::Vector3d eye(1.9, 0.8, 1.2);
+  for (int i = 0; i < 8; ++i) {
+    auto boxes = testing::defaultBoxes();
+    const double y = -0.6 + 0.15 * i;
+    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
+    frames.push_back(cameraFrame(0.1 * i, 0, boxes, eye, 256, 200));
+  }
+  struct Case {
+    const char* name;
+    IntegratorConfig config;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"discretized/dda", plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda)});
+  cases.push_back(
+      {"discretized/auto", plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kAuto)});
+  cases.push_back(
+      {"exact/projective", plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective)});
+  cases.push_back({"exact/embree", plainConfig(RayMode::kExact, FreeSpaceBackend::kEmbree)});
+  cases.push_back({"default pipeline", IntegratorConfig{}});
+  for (auto& c : cases) {
+    using Voxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
+    std::vector<std::vector<Voxel>> maps;
+    std::vector<std::vector<std::size_t>> counts;
+    for (int threads : {1, 2, 3}) {
+      c.config.num_threads = threads;
+      Integrator integ(c.config);
+      std::vector<std::size_t> n;
+      for (const auto& f : frames) {
+        const auto st = integ.integrate(f);
+        n.insert(n.end(), {st.occupied_voxels, st.observed_free, st.rays, st.outliers,
+                           st.apply.decayed, st.apply.removed});
+      }
+      std::vector<Voxel> m;
+      integ.map().forEachCosted([&](const VoxelKey& k, float cost) {
+        m.emplace_back(k.x, k.y, k.z, cost, integ.map().lastUpdate(k));
+      });
+      maps.push_back(std::move(m));
+      counts.push_back(std::move(n));
+    }
+    ASSERT_GT(maps[0].size(), 100u) << c.name;
+    for (std::size_t t = 1; t < maps.size(); ++t) {
+      EXPECT_EQ(maps[0], maps[t]) << c.name << ", " << t + 1 << " threads";
+      EXPECT_EQ(counts[0], counts[t]) << c.name << ", " << t + 1 << " threads";
+    }
+  }
 }
 
 TEST(IntegratorSnapshot, ReadersSeeConsistentSnapshotsDuringIntegration) {

@@ -56,6 +56,7 @@ IntegratorConfig plain(RayMode mode) {
   c.preprocess.downsample = false;
   c.preprocess.outlier_stage = engine::OutlierStage::kOff;
   c.preprocess.cropped_points_clear_space = false;  // OctoMap never sees cropped points
+  c.preprocess.flying_pixel_filter = false;         // OctoMap gets every point
   return c;
 }
 
