@@ -1,6 +1,10 @@
 #include "dangermap/engine/danger_map.hpp"
 
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
+#include <climits>
 #include <cmath>
 
 #include "dangermap/error.hpp"
@@ -105,7 +109,122 @@ void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
   setCostInBlock(grid_.mutableBlock(blockOf(k)), voxelIndexInBlock(k), k, c, stamp_s);
 }
 
+namespace {
+
+// The task that owns block b when an update is split over `tasks` tasks: a mix of the block
+// coordinates, so that neighbouring blocks spread over the tasks.
+inline std::size_t blockOwner(const BlockKey& b, std::size_t tasks) noexcept {
+  const std::uint32_t h = static_cast<std::uint32_t>(b.x) * 0x9E3779B1u ^
+                          static_cast<std::uint32_t>(b.y) * 0x85EBCA77u ^
+                          static_cast<std::uint32_t>(b.z) * 0xC2B2AE3Du;
+  return static_cast<std::size_t>((h >> 16) % tasks);
+}
+
+}  // namespace
+
 ApplyStats DangerMap::apply(const FrameUpdate& u) {
+  // With several threads in the calling arena and no change tracking, the update is split by
+  // block (below); otherwise it runs here. Both give the same map: every block sees
+  // the same operations in the same order.
+  const int threads = tbb::this_task_arena::max_concurrency();
+  if (threads > 1 && !track_changes_ && u.occupied.size() + u.observed_free.size() >= 1024) {
+    const auto tasks = static_cast<std::size_t>(threads);
+    ApplyStats stats;
+    const int cam = u.camera_id;
+    const auto bit = static_cast<std::uint16_t>(1u << cam);
+    // Every key's block, looked up (and created or copied on write) here, in the order
+    // apply() does it: the tasks below neither probe nor change the hash table or the block
+    // list, they only change the voxels of the blocks they own.
+    auto resolve = [&](const std::vector<VoxelKey>& keys, bool create,
+                       std::vector<VoxelBlock*>& out) {
+      out.resize(keys.size());
+      BlockKey last{INT32_MIN, INT32_MIN, INT32_MIN};
+      VoxelBlock* b = nullptr;
+      for (std::size_t j = 0; j < keys.size(); ++j) {
+        const BlockKey bk = blockOf(keys[j]);
+        if (!(bk == last) || (create && b == nullptr)) {
+          last = bk;
+          b = create ? &grid_.mutableBlock(bk) : grid_.mutableBlockIfExists(bk);
+        }
+        out[j] = b;
+      }
+    };
+    resolve(camera_occupied_[cam], false, scratch_block_);
+    std::vector<VoxelBlock*> occupied_blocks, free_blocks;
+    resolve(u.occupied, true, occupied_blocks);
+    resolve(u.observed_free, false, free_blocks);
+    const std::vector<VoxelBlock*>& previous_blocks = scratch_block_;
+    struct TaskResult {
+      std::vector<float> cost, dt;
+      std::vector<VoxelBlock*> block;
+      std::vector<int> index;
+      std::size_t decayed = 0, removed = 0;
+    };
+    std::vector<TaskResult> results(tasks);
+    tbb::parallel_for(std::size_t{0}, tasks, [&](std::size_t t) {
+      auto own = [&](VoxelBlock* b) { return b != nullptr && blockOwner(b->key, tasks) == t; };
+      for (std::size_t j = 0; j < camera_occupied_[cam].size(); ++j) {
+        VoxelBlock* b = previous_blocks[j];
+        if (!own(b)) continue;
+        const VoxelKey& k = camera_occupied_[cam][j];
+        const int i = voxelIndexInBlock(k);
+        if (b->occupied_cameras[i] & bit) {
+          b->occupied_cameras[i] &= ~bit;
+          if (b->occupied_cameras[i] == 0) --b->occupied_count;
+        }
+      }
+      for (std::size_t j = 0; j < u.occupied.size(); ++j) {
+        VoxelBlock* b = occupied_blocks[j];
+        if (!own(b)) continue;
+        const VoxelKey& k = u.occupied[j];
+        const int i = voxelIndexInBlock(k);
+        setCostInBlock(*b, i, k, config_.occupied_cost, u.stamp_s);
+        if (b->occupied_cameras[i] == 0) ++b->occupied_count;
+        b->occupied_cameras[i] |= bit;
+      }
+      TaskResult& r = results[t];
+      for (std::size_t j = 0; j < u.observed_free.size(); ++j) {
+        VoxelBlock* b = free_blocks[j];
+        if (!own(b)) continue;
+        const VoxelKey& k = u.observed_free[j];
+        const int i = voxelIndexInBlock(k);
+        if (!b->isCosted(i)) continue;
+        const double dt = u.stamp_s - b->lastUpdate(i);
+        if (!(dt > 0.0)) continue;
+        r.cost.push_back(b->cost[i]);
+        r.dt.push_back(static_cast<float>(std::min(dt, config_.hold_gap_s)));
+        r.block.push_back(b);
+        r.index.push_back(i);
+      }
+      kernels::decayCosts(r.cost.data(), r.dt.data(), r.cost.size(), config_.alpha,
+                          config_.cost_floor);
+      for (std::size_t j = 0; j < r.cost.size(); ++j) {
+        VoxelBlock& b = *r.block[j];
+        const int i = r.index[j];
+        setCostInBlock(b, i, voxelKeyOf(b.key, i), r.cost[j], u.stamp_s);
+        if (r.cost[j] == 0.0f) ++r.removed;
+      }
+      r.decayed = r.cost.size();
+    });
+    std::size_t m = 0;
+    for (const auto& r : results) {
+      m += r.decayed;
+      stats.removed += r.removed;
+    }
+    stats.reset = u.occupied.size();
+    stats.decayed = m;
+    camera_occupied_[cam] = u.occupied;
+
+    if (config_.decay_unobserved) decayUnobserved(u.stamp_s, stats);
+
+    camera_stamp_s_[cam] = std::max(camera_stamp_s_[cam], u.stamp_s);
+    latest_stamp_s_ = std::max(latest_stamp_s_, u.stamp_s);
+    const std::size_t costed_after = costedCount();
+    stats.held =
+        config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
+    if (stats.removed > 0) grid_.removeEmptyBlocks();
+    return stats;
+  }
   ApplyStats stats;
   const int cam = u.camera_id;
   const auto bit = static_cast<std::uint16_t>(1u << cam);

@@ -1283,15 +1283,17 @@ std::vector<FrameStats> Integrator::integrateBatch(
     });
   });
 
-  // Serial stage: apply in stamp order.
+  // Apply in stamp order, a frame at a time (each split over the arena's threads by block).
   bool changed = false;
-  for (const std::size_t i : order) {
-    if (stats[i].status != FrameStatus::kIntegrated) continue;
-    const auto ta = Clock::now();
-    stats[i].apply = map_.apply(updates[i]);
-    stats[i].apply_ms = msSince(ta);
-    changed = true;
-  }
+  impl_->arena.execute([&] {
+    for (const std::size_t i : order) {
+      if (stats[i].status != FrameStatus::kIntegrated) continue;
+      const auto ta = Clock::now();
+      stats[i].apply = map_.apply(updates[i]);
+      stats[i].apply_ms = msSince(ta);
+      changed = true;
+    }
+  });
   if (changed) map_.publish();
 
   for (std::size_t i = 0; i < frames.size(); ++i) {
