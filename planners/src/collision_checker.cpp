@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -89,10 +90,109 @@ fcl::Transform3d capsuleTransform(const kernels::CapsuleD& c) {
   return T;
 }
 
+// Per movable joint (metres per radian), how fast parts of the robot can move when the joint
+// turns: bounds that let the fast motion check skip states another state's margins prove free.
+struct MotionRadii {
+  /// [capsule][joint]: any point of the capsule; SweepBound's R_j (the chain's link offsets
+  /// after the joint plus the capsule's extent and radius) taken per capsule; 0 for joints
+  /// that do not move it.
+  std::vector<std::vector<double>> capsule;
+  /// [capsule][joint]: the capsule's height. As `capsule`, but 0 for the first joint when its
+  /// axis (fixed in the base frame) is vertical: it turns nothing up or down.
+  std::vector<std::vector<double>> height;
+  /// [self pair][joint]: the distance between the pair's two capsules. Joints that move both
+  /// do not change it; the others move only the capsule on the later body (its `capsule`
+  /// radius), except the first of them when the earlier capsule lies on its axis (turning
+  /// about its own axis leaves that capsule in place).
+  std::vector<std::vector<double>> pair;
+};
+
+MotionRadii motionRadii(const RobotModel& model, double padding_m, const std::vector<int>& bodies,
+                        const std::vector<std::pair<int, int>>& pairs) {
+  const int nj = model.numJoints();
+  const auto nju = static_cast<std::size_t>(nj);
+  const Eigen::VectorXd q0 = Eigen::VectorXd::Zero(nj);
+  const auto poses0 = model.forwardKinematics(q0);
+  const int nl = static_cast<int>(poses0.size());
+  // Each joint's first moved link and its axis line (point, direction) at q = 0.
+  std::vector<int> child(nju, nl);
+  std::vector<Eigen::Vector3d> axis_point(nju, Eigen::Vector3d::Zero());
+  std::vector<Eigen::Vector3d> axis_dir(nju, Eigen::Vector3d::UnitZ());
+  for (int j = 0; j < nj; ++j) {
+    const auto ju = static_cast<std::size_t>(j);
+    Eigen::VectorXd q = q0;
+    q(j) = 0.5;
+    const auto poses = model.forwardKinematics(q);
+    for (int l = 0; l < nl; ++l) {
+      const auto lu = static_cast<std::size_t>(l);
+      if (!poses[lu].isApprox(poses0[lu], 1e-12)) {
+        child[ju] = l;
+        axis_point[ju] = poses0[lu].translation();
+        axis_dir[ju] =
+            Eigen::AngleAxisd(poses[lu].linear() * poses0[lu].linear().transpose()).axis();
+        break;
+      }
+    }
+  }
+  std::vector<double> offset(static_cast<std::size_t>(nl), 0.0);  // |p_l − p_{l−1}|
+  for (std::size_t l = 1; l < poses0.size(); ++l) {
+    offset[l] = (poses0[l].translation() - poses0[l - 1].translation()).norm();
+  }
+  MotionRadii r;
+  const auto& collision = model.collisionModel();
+  for (const LinkCapsule& lc : collision) {
+    const double extent =
+        std::max(lc.capsule.a.norm(), lc.capsule.b.norm()) + lc.capsule.radius + padding_m;
+    std::vector<double> rc(nju, 0.0);
+    for (std::size_t j = 0; j < nju; ++j) {
+      if (lc.link < child[j]) continue;
+      double rj = extent;
+      for (int l = child[j] + 1; l <= lc.link; ++l) rj += offset[static_cast<std::size_t>(l)];
+      rc[j] = rj;
+    }
+    r.capsule.push_back(rc);
+    if (nj > 0 && axis_dir[0].cross(Eigen::Vector3d::UnitZ()).norm() < 1e-12) rc[0] = 0.0;
+    r.height.push_back(std::move(rc));
+  }
+  const auto onAxis = [&](std::size_t c, std::size_t j) {
+    const Eigen::Isometry3d& T = poses0[static_cast<std::size_t>(collision[c].link)];
+    for (const Eigen::Vector3d& p : {T * collision[c].capsule.a, T * collision[c].capsule.b}) {
+      if ((p - axis_point[j]).cross(axis_dir[j]).norm() > 1e-9) return false;
+    }
+    return true;
+  };
+  for (const auto& [i, j] : pairs) {
+    auto f = static_cast<std::size_t>(i), m = static_cast<std::size_t>(j);
+    if (bodies[f] > bodies[m]) std::swap(f, m);
+    std::vector<double> rp(nju, 0.0);
+    for (std::size_t k = 0; k < nju; ++k) {
+      const int body = static_cast<int>(k);  // joint k moves the bodies after body k
+      if (body < bodies[f] || body >= bodies[m]) continue;
+      if (body == bodies[f] && onAxis(f, k)) continue;
+      rp[k] = r.capsule[m][k];
+    }
+    r.pair.push_back(std::move(rp));
+  }
+  return r;
+}
+
+// How far a free configuration is from a contact by the fast path's tests, in metres the
+// robot may move: per capsule, the margin to the obstacle voxels and that of its height to
+// the table and floor; per self pair, the margin between the two. Moving by less than these
+// (measured with MotionRadii) keeps the configuration free.
+struct Clearance {
+  std::vector<double> map;
+  std::vector<double> height;
+  std::vector<double> pair;
+};
+
 struct Scratch {
   std::vector<Eigen::Isometry3d> poses;
   std::vector<kernels::CapsuleD> capsules;
   Eigen::VectorXd q;
+  Clearance clearance;
+  Clearance step;                              // the MotionRadii bounds of one motion step
+  std::vector<std::pair<int, int>> intervals;  // states still to check
 };
 
 Scratch& scratch() {
@@ -153,6 +253,7 @@ struct CollisionChecker::Impl {
   std::vector<kernels::VoxelKey> obstacle_keys;
   std::vector<std::pair<int, int>> self_pairs;
   std::vector<int> bodies;
+  MotionRadii motion_radii;  // set with self_pairs
   double max_step_m = 0.025;
 
   // FCL, built on first use.
@@ -195,8 +296,11 @@ struct CollisionChecker::Impl {
     return false;
   }
 
-  bool capsuleHitsMapFast(const kernels::CapsuleD& c) const noexcept {
+  // With `clearance`, on no hit: a lower bound on how much farther than r every point of the
+  // axis is from every obstacle voxel (0 where the exact test decided).
+  bool capsuleHitsMapFast(const kernels::CapsuleD& c, double* clearance) const noexcept {
     const double r = c.radius + config.fast_margin_m;
+    double margin = std::numeric_limits<double>::infinity();
     const Eigen::Vector3d d = c.b - c.a;
     const double len = d.norm();
     const int n = std::max(1, static_cast<int>(std::ceil(len / region.resolution())));
@@ -207,37 +311,145 @@ struct CollisionChecker::Impl {
       const std::int64_t i = region.indexOf(x);
       if (i < 0) return true;  // cannot happen inside the reach bound; stay conservative
       if (obstacle[static_cast<std::size_t>(i)]) return true;
-      if (static_cast<double>(gap[static_cast<std::size_t>(i)]) > r + 0.5 * spacing) continue;
+      // The axis within half a spacing of x is at least gap − spacing/2 from every voxel.
+      const double far = static_cast<double>(gap[static_cast<std::size_t>(i)]) - 0.5 * spacing;
+      if (far > r) {
+        margin = std::min(margin, far - r);
+        continue;
+      }
       const double t0 = std::max(0.0, t - 0.5 / n), t1 = std::min(1.0, t + 0.5 / n);
       if (capsuleNearObstacleBox(c.a + t0 * d, c.a + t1 * d, r)) return true;
+      margin = 0.0;
     }
+    if (clearance != nullptr) *clearance = margin;
     return false;
   }
 
-  Contact checkFast(const std::vector<kernels::CapsuleD>& caps) const noexcept {
+  // With `clearance`, when free: its margins (see Clearance).
+  Contact checkFast(const std::vector<kernels::CapsuleD>& caps,
+                    Clearance* clearance) const noexcept {
     const double m = config.fast_margin_m;
+    const double inf = std::numeric_limits<double>::infinity();
+    if (clearance != nullptr) {
+      clearance->map.assign(caps.size(), inf);
+      clearance->height.assign(caps.size(), inf);
+      clearance->pair.assign(self_pairs.size(), inf);
+    }
     if (config.check_workcell) {
       for (std::size_t i = 0; i < caps.size(); ++i) {
         const double zmin = std::min(caps[i].a.z(), caps[i].b.z()) - caps[i].radius;
-        if (zmin <= config.floor_z_m + m) return Contact::kWorkcell;
-        if (bodies[i] > 0 && zmin <= config.table_z_m + m) return Contact::kWorkcell;
+        const double solid_z =
+            bodies[i] > 0 ? std::max(config.floor_z_m, config.table_z_m) : config.floor_z_m;
+        if (zmin <= solid_z + m) return Contact::kWorkcell;
+        if (clearance != nullptr) clearance->height[i] = zmin - (solid_z + m);
       }
     }
     if (config.check_self) {
-      for (const auto& [i, j] : self_pairs) {
-        if (kernels::capsuleCapsuleDistance(caps[static_cast<std::size_t>(i)],
-                                            caps[static_cast<std::size_t>(j)]) <= m) {
-          return Contact::kSelf;
-        }
+      for (std::size_t p = 0; p < self_pairs.size(); ++p) {
+        const auto [i, j] = self_pairs[p];
+        const double dist = kernels::capsuleCapsuleDistance(caps[static_cast<std::size_t>(i)],
+                                                            caps[static_cast<std::size_t>(j)]);
+        if (dist <= m) return Contact::kSelf;
+        if (clearance != nullptr) clearance->pair[p] = dist - m;
       }
     }
     if (!obstacle_keys.empty()) {
-      for (kernels::CapsuleD c : caps) {
+      for (std::size_t i = 0; i < caps.size(); ++i) {
+        kernels::CapsuleD c = caps[i];
         c.radius += config.map_clearance_m;
-        if (capsuleHitsMapFast(c)) return Contact::kMap;
+        if (capsuleHitsMapFast(c, clearance != nullptr ? &clearance->map[i] : nullptr)) {
+          return Contact::kMap;
+        }
       }
     }
     return Contact::kNone;
+  }
+
+  // The number of further (or earlier) motion steps that a free state with these margins is
+  // certain to stay free for, each step moving by at most `step`.
+  static int freeSteps(const Clearance& clr, const Clearance& step) noexcept {
+    // Slack for rounding in the margins and the bounds, metres.
+    constexpr double kSlack = 1e-9;
+    double j = std::numeric_limits<double>::infinity();
+    const auto limit = [&](const std::vector<double>& margin, const std::vector<double>& per_step) {
+      for (std::size_t i = 0; i < margin.size(); ++i) {
+        if (per_step[i] > 0.0) j = std::min(j, (margin[i] - kSlack) / per_step[i]);
+      }
+    };
+    limit(clr.map, step.map);
+    limit(clr.height, step.height);
+    limit(clr.pair, step.pair);
+    if (!(j > 0.0)) return 0;
+    return j >= 1e7 ? 10000000 : static_cast<int>(std::floor(j));
+  }
+
+  // The fast path's motion check of the states q0 + (k/n)(q1 − q0), k = 1..n, with the same
+  // answer as checking each (see motionFree), but a state that the margins of a checked state
+  // prove free (freeSteps) is not checked itself. The end state first, then q0 for its
+  // margins, then the rest by bisection, so that a blocked motion is found early. With
+  // `last_free`, on a collision also (k − 1)/n for the first colliding k.
+  bool motionFreeFast(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1, int n,
+                      double* last_free) const {
+    Scratch& s = scratch();
+    const Eigen::VectorXd dq = q1 - q0;
+    const auto perStep = [&](const std::vector<std::vector<double>>& radii,
+                             std::vector<double>& out) {
+      out.assign(radii.size(), 0.0);
+      for (std::size_t i = 0; i < radii.size(); ++i) {
+        double d = 0.0;
+        for (std::size_t j = 0; j < radii[i].size(); ++j) {
+          d += radii[i][j] * std::abs(dq(static_cast<Eigen::Index>(j)));
+        }
+        out[i] = d / n;
+      }
+    };
+    perStep(motion_radii.capsule, s.step.map);
+    perStep(motion_radii.height, s.step.height);
+    perStep(motion_radii.pair, s.step.pair);
+    // State k checked: the number of states after (and before) it proven free, −1 if it
+    // collides. k = 0 and k = n are q0 and q1 themselves, as in the plain check.
+    const auto probe = [&](int k) {
+      if (k == 0) {
+        posed(q0, s);
+      } else if (k == n) {
+        posed(q1, s);
+      } else {
+        s.q = q0 + (static_cast<double>(k) / n) * dq;
+        posed(s.q, s);
+      }
+      if (checkFast(s.capsules, &s.clearance) != Contact::kNone) return -1;
+      return freeSteps(s.clearance, s.step);
+    };
+    // The first colliding state up to `known`, which collides: in order, from q0's margins.
+    const auto firstCollision = [&](int known) {
+      int k = 1 + std::max(probe(0), 0);
+      while (k < known) {
+        const int j = probe(k);
+        if (j < 0) return k;
+        k += j + 1;
+      }
+      return known;
+    };
+    const auto blocked = [&](int k) {
+      if (last_free != nullptr) *last_free = static_cast<double>(firstCollision(k) - 1) / n;
+      return false;
+    };
+    const int j1 = probe(n);
+    if (j1 < 0) return blocked(n);
+    int lo = 1;
+    const int hi = n - 1 - j1;
+    if (hi > lo) lo += std::max(probe(0), 0);  // q0 is not required to be free
+    s.intervals.clear();
+    if (lo <= hi) s.intervals.emplace_back(lo, hi);
+    for (std::size_t next = 0; next < s.intervals.size(); ++next) {
+      const auto [a, b] = s.intervals[next];
+      const int mid = a + (b - a) / 2;
+      const int j = probe(mid);
+      if (j < 0) return blocked(mid);
+      if (a <= mid - j - 1) s.intervals.emplace_back(a, mid - j - 1);
+      if (mid + j + 1 <= b) s.intervals.emplace_back(mid + j + 1, b);
+    }
+    return true;
   }
 
   void buildFcl() const {
@@ -389,6 +601,7 @@ CollisionChecker::CollisionChecker(const RobotModel& model, const engine::MapRea
       m.self_pairs.push_back(candidates[p]);
     }
   }
+  m.motion_radii = motionRadii(model, config.padding_m, m.bodies, m.self_pairs);
 }
 
 CollisionChecker::~CollisionChecker() = default;
@@ -398,7 +611,7 @@ CollisionChecker& CollisionChecker::operator=(CollisionChecker&&) noexcept = def
 Contact CollisionChecker::check(const Eigen::VectorXd& q, CheckerBackend backend) const {
   Scratch& s = scratch();
   impl_->posed(q, s);
-  return backend == CheckerBackend::kFast ? impl_->checkFast(s.capsules)
+  return backend == CheckerBackend::kFast ? impl_->checkFast(s.capsules, nullptr)
                                           : impl_->checkFcl(s.capsules);
 }
 
@@ -409,6 +622,8 @@ int CollisionChecker::motionSteps(const Eigen::VectorXd& q0,
 
 bool CollisionChecker::motionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                                   CheckerBackend backend) const {
+  if (backend == CheckerBackend::kFast)
+    return impl_->motionFreeFast(q0, q1, motionSteps(q0, q1), nullptr);
   double unused = 0.0;
   return motionFree(q0, q1, unused, backend);
 }
@@ -416,8 +631,14 @@ bool CollisionChecker::motionFree(const Eigen::VectorXd& q0, const Eigen::Vector
 bool CollisionChecker::motionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                                   double& last_free_fraction, CheckerBackend backend) const {
   const int n = motionSteps(q0, q1);
+  if (backend == CheckerBackend::kFast) {
+    if (!impl_->motionFreeFast(q0, q1, n, &last_free_fraction)) return false;
+    last_free_fraction = 1.0;
+    return true;
+  }
+  // FCL, the reference: every state, the endpoint first (a blocked goal fails fast), then in
+  // order, so last_free_fraction is exact.
   Eigen::VectorXd q(q0.size());
-  // Endpoint first: a blocked goal fails fast; then in order, so last_free_fraction is exact.
   if (check(q1, backend) != Contact::kNone) {
     for (int k = 1; k < n; ++k) {
       q = q0 + (static_cast<double>(k) / n) * (q1 - q0);

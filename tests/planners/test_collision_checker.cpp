@@ -129,6 +129,54 @@ TEST_F(CollisionCheckerTest, MotionStepsMoveNoPointMoreThanHalfAVoxel) {
   }
 }
 
+TEST_F(CollisionCheckerTest, MotionCheckAgreesWithCheckingEveryState) {
+  // The fast motion check skips states that the margins of a checked state prove free; its
+  // answer (and the last free fraction) must be that of checking every state in order.
+  addOccupiedBox(map_, {0.3, -0.1, 0.0}, {0.5, 0.1, 0.4}, 0);
+  addOccupiedBox(map_, {-0.5, 0.3, 0.2}, {-0.3, 0.6, 0.5}, 1);
+  engine::FrameUpdate scatter;
+  scatter.camera_id = 2;
+  scatter.stamp_s = 1.0;
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-0.9, 0.9);
+  while (scatter.occupied.size() < 150) {
+    const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.5);
+    if (p.head<2>().norm() > 0.3) scatter.occupied.push_back(map_.keyOf(p));
+  }
+  map_.apply(scatter);
+  CollisionCheckerConfig padded;
+  padded.padding_m = 0.02;
+  padded.map_clearance_m = 0.03;
+  CollisionCheckerConfig map_only;
+  map_only.check_self = false;
+  map_only.check_workcell = false;
+  std::uniform_real_distribution<double> scale(0.01, 0.4);
+  for (const auto& cfg : {CollisionCheckerConfig{}, padded, map_only}) {
+    const CollisionChecker checker(model_, map_, cfg);
+    int free = 0, blocked = 0;
+    for (int trial = 0; trial < 1500; ++trial) {
+      Eigen::VectorXd q0 = test::randomJoints(model_, rng);
+      while (!checker.isFree(q0)) q0 = test::randomJoints(model_, rng);
+      const Eigen::VectorXd q1 = q0 + scale(rng) * (test::randomJoints(model_, rng) - q0);
+      const int n = checker.motionSteps(q0, q1);
+      int first = 0;  // first colliding state, 0: none
+      for (int k = 1; k <= n && first == 0; ++k) {
+        const Eigen::VectorXd q = k == n ? q1 : Eigen::VectorXd(q0 + (double(k) / n) * (q1 - q0));
+        if (!checker.isFree(q)) first = k;
+      }
+      double fraction = -1.0;
+      const bool fast = checker.motionFree(q0, q1, fraction);
+      ASSERT_EQ(fast, first == 0) << trial;
+      ASSERT_EQ(checker.motionFree(q0, q1), first == 0) << trial;
+      EXPECT_EQ(fraction, first == 0 ? 1.0 : double(first - 1) / n) << trial;
+      (first == 0 ? free : blocked) += 1;
+    }
+    std::printf("motion check vs every state: %d free, %d blocked motions\n", free, blocked);
+    EXPECT_GT(free, 150);
+    EXPECT_GT(blocked, 150);
+  }
+}
+
 TEST_F(CollisionCheckerTest, MotionThroughABoxIsBlocked) {
   // The forearm of a and b lies at z = 0.485 (wrist below it); the pan sweep between them
   // passes over +x, through the box.

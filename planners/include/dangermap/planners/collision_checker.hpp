@@ -92,7 +92,10 @@ class CollisionChecker {
   /// motion_step_fraction × resolution in a step.
   int motionSteps(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const noexcept;
   /// True when every state q0 + (k/n)(q1 − q0), k = 1..n (n = motionSteps) is free; q0 itself
-  /// is not checked (the planners check states before motions).
+  /// is not required to be free (the planners check states before motions). The fast path
+  /// gives the answer of checking every state but checks fewer: q1 first, then by bisection,
+  /// and none that a checked state's margins (its distances to the obstacles, the table and
+  /// floor, and between self pairs, against how far each capsule can move per step) prove free.
   bool motionFree(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1,
                   CheckerBackend backend = CheckerBackend::kFast) const;
   /// As motionFree; on a collision also the fraction (k−1)/n of the last free state.
