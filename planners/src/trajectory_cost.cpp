@@ -1,5 +1,6 @@
 #include "dangermap/planners/trajectory_cost.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -31,7 +32,6 @@ struct CostScratch {
   std::vector<kernels::CapsuleD> capsules;
   std::vector<Eigen::Vector3d> prev, cur, prev_stations, cur_stations;
   std::vector<Eigen::Vector3d> ring;  // ring offsets of one capsule
-  std::vector<kernels::VoxelSpan> spans;
   Eigen::VectorXd q;
 };
 CostScratch& costScratch() {
@@ -69,7 +69,11 @@ struct TrajectoryCost::Impl {
   // shorter than a voxel edge that starts in such a cell has danger cost × length, no walk.
   std::vector<float> uniform;
   std::size_t costed = 0;
-  std::vector<int> stations;  // per capsule
+  // The box holding every costed voxel (metres; empty when none is costed).
+  Eigen::Vector3d costed_lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d costed_hi = Eigen::Vector3d::Constant(-std::numeric_limits<double>::infinity());
+  std::vector<int> stations;                   // per capsule
+  std::vector<std::vector<double>> station_t;  // per capsule, i / (stations − 1)
   std::size_t points_per_station = 1;
   std::size_t point_count = 0;
   std::size_t station_count = 0;
@@ -111,9 +115,8 @@ struct TrajectoryCost::Impl {
       for (std::size_t m = 0; m < ring_cos.size(); ++m) {
         s.ring[m] = cap.radius * (ring_cos[m] * v + ring_sin[m] * w);
       }
-      const int n = stations[c];
-      for (int i = 0; i < n; ++i) {
-        const Eigen::Vector3d ci = cap.a + (static_cast<double>(i) / (n - 1)) * d;
+      for (const double t : station_t[c]) {
+        const Eigen::Vector3d ci = cap.a + t * d;
         centres[st++] = ci;
         pts[p++] = ci;
         for (const Eigen::Vector3d& o : s.ring) pts[p++] = ci + o;
@@ -125,40 +128,76 @@ struct TrajectoryCost::Impl {
     }
   }
 
-  double segmentDanger(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
-                       std::vector<kernels::VoxelSpan>& spans) const {
-    spans.clear();
-    kernels::segmentVoxelSpans(a, b, grid, spans);
-    double sum = 0.0;
-    for (const auto& sp : spans) {
-      const std::int64_t i = region.index(sp.key);
-      if (i >= 0) sum += sp.length_m * static_cast<double>(cost[static_cast<std::size_t>(i)]);
+  // Σ over the voxels the segment a → b passes (ka, kb: the voxels holding a and b) of the
+  // length inside each times its cost: the walk of kernels::segmentVoxelSpans, with the same
+  // arithmetic and so the same spans, summed as it goes (no span list, no argument checks:
+  // body points are finite and within the region).
+  double walkDanger(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const kernels::VoxelKey& ka,
+                    const kernels::VoxelKey& kb, double length) const noexcept {
+    const auto costOf = [&](const kernels::VoxelKey& k) {
+      const std::int64_t i = region.index(k);
+      return i < 0 ? 0.0 : static_cast<double>(cost[static_cast<std::size_t>(i)]);
+    };
+    if (ka == kb) return length * costOf(ka);
+    const double res = grid.resolution;
+    const Eigen::Vector3d d = b - a;
+    std::int32_t current[3] = {ka.x, ka.y, ka.z};
+    const std::int32_t target[3] = {kb.x, kb.y, kb.z};
+    int step[3];
+    std::int64_t remaining[3];
+    double t_next[3];
+    const auto faceParameter = [&](int axis) {
+      const std::int32_t face = step[axis] > 0 ? current[axis] + 1 : current[axis];
+      return (face * res - a[axis]) / d[axis];
+    };
+    for (int i = 0; i < 3; ++i) {
+      const std::int64_t diff = std::int64_t{target[i]} - current[i];
+      step[i] = diff > 0 ? 1 : (diff < 0 ? -1 : 0);
+      remaining[i] = std::abs(diff);
+      t_next[i] = remaining[i] > 0 ? faceParameter(i) : std::numeric_limits<double>::infinity();
     }
-    return sum;
+    double t_prev = 0.0, s_prev = 0.0, sum = 0.0;
+    bool first = true;
+    while (remaining[0] + remaining[1] + remaining[2] > 0) {
+      int axis = 0;
+      if (t_next[1] < t_next[axis]) axis = 1;
+      if (t_next[2] < t_next[axis]) axis = 2;
+      const double t = std::clamp(t_next[axis], t_prev, 1.0);
+      const double s = t * length;
+      if (s > s_prev || first) {
+        sum += (s - s_prev) * costOf({current[0], current[1], current[2]});
+        s_prev = s;
+      }
+      first = false;
+      t_prev = t;
+      current[axis] += step[axis];
+      --remaining[axis];
+      t_next[axis] =
+          remaining[axis] > 0 ? faceParameter(axis) : std::numeric_limits<double>::infinity();
+    }
+    return sum + (length - s_prev) * costOf(kb);
   }
 
-  // Danger of one point's segment a → b (`length` = |b − a|) that
-  // may touch costed voxels, as segmentDanger gives it: within one voxel, its cost × length;
-  // a step shorter than a voxel edge from a voxel whose 26 neighbours share its cost, that
-  // cost × length; else the walk through the voxels.
+  // Danger of one point's segment a → b (`length` = |b − a|) that may touch costed voxels,
+  // as walkDanger gives it: within one voxel, its cost × length; a step shorter than a voxel
+  // edge from a voxel whose 26 neighbours share its cost, that cost × length; else the walk.
   double pointDanger(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double length,
-                     bool short_step, std::vector<kernels::VoxelSpan>& spans) const {
+                     bool short_step) const noexcept {
     const double inv = region.invResolution();
     const kernels::VoxelKey ka = keyOf(a, inv);
+    const kernels::VoxelKey kb = keyOf(b, inv);
     const std::int64_t i = region.index(ka);
     if (i >= 0) {
-      if (ka == keyOf(b, inv))
-        return length * static_cast<double>(cost[static_cast<std::size_t>(i)]);
+      if (ka == kb) return length * static_cast<double>(cost[static_cast<std::size_t>(i)]);
       const float u = uniform[static_cast<std::size_t>(i)];
       if (short_step && u >= 0.0f) return length * static_cast<double>(u);
     }
-    return segmentDanger(a, b, spans);
+    return walkDanger(a, b, ka, kb, length);
   }
 
   // Σ over points of (length, danger) between two sampled states (local sums, so that they
   // stay in registers). A station's centre is its first point.
-  void step(const CostScratch& s, double step_bound, CostSplit& acc,
-            std::vector<kernels::VoxelSpan>& spans) const {
+  void step(const CostScratch& s, double step_bound, CostSplit& acc) const {
     const bool short_step = step_bound < 0.999 * region.resolution();
     const auto gapAt = [&](const Eigen::Vector3d& x) {
       const std::int64_t i = region.index(keyOf(x, region.invResolution()));
@@ -167,16 +206,32 @@ struct TrajectoryCost::Impl {
     double length_sum = 0.0, danger_sum = 0.0;
     const Eigen::Vector3d* prev = s.prev.data();
     const Eigen::Vector3d* cur = s.cur.data();
-    std::size_t p = 0;
+    std::size_t p = 0, st = 0;
     for (std::size_t c = 0; c < stations.size(); ++c) {
       const double reach = s.capsules[c].radius + step_bound;
+      // Every point's step lies in the hull of the capsule at both states: none can touch a
+      // costed voxel when that hull's box misses the costed voxels' box.
+      const std::size_t last = st + static_cast<std::size_t>(stations[c]) - 1;
+      const Eigen::Vector3d lo = s.prev_stations[st]
+                                     .cwiseMin(s.prev_stations[last])
+                                     .cwiseMin(s.cur_stations[st].cwiseMin(s.cur_stations[last]))
+                                     .array() -
+                                 s.capsules[c].radius;
+      const Eigen::Vector3d hi = s.prev_stations[st]
+                                     .cwiseMax(s.prev_stations[last])
+                                     .cwiseMax(s.cur_stations[st].cwiseMax(s.cur_stations[last]))
+                                     .array() +
+                                 s.capsules[c].radius;
+      const bool capsule_near =
+          (lo.array() <= costed_hi.array()).all() && (hi.array() >= costed_lo.array()).all();
+      st = last + 1;
       for (int i = 0; i < stations[c]; ++i) {
-        const bool near = costed > 0 && gapAt(prev[p]) <= reach;
+        const bool near = capsule_near && gapAt(prev[p]) <= reach;
         for (std::size_t k = 0; k < points_per_station; ++k, ++p) {
           const double length = (cur[p] - prev[p]).norm();
           length_sum += length;
           if (near) {
-            danger_sum += pointDanger(prev[p], cur[p], length, short_step, spans);
+            danger_sum += pointDanger(prev[p], cur[p], length, short_step);
           }
         }
       }
@@ -184,8 +239,8 @@ struct TrajectoryCost::Impl {
         for (int k = 0; k < 2; ++k, ++p) {
           const double length = (cur[p] - prev[p]).norm();
           length_sum += length;
-          if (costed > 0 && gapAt(prev[p]) <= step_bound) {
-            danger_sum += pointDanger(prev[p], cur[p], length, short_step, spans);
+          if (capsule_near && gapAt(prev[p]) <= step_bound) {
+            danger_sum += pointDanger(prev[p], cur[p], length, short_step);
           }
         }
       }
@@ -210,7 +265,7 @@ struct TrajectoryCost::Impl {
     for (int k = 1; k <= n; ++k) {
       s.q = q0 + (static_cast<double>(k) / n) * (q1 - q0);
       sample(s.q, s, s.cur, s.cur_stations);
-      step(s, step_bound, acc, s.spans);
+      step(s, step_bound, acc);
       std::swap(s.prev, s.cur);
       std::swap(s.prev_stations, s.cur_stations);
       const double running = (acc.length_m + acc.danger) * inv;
@@ -238,6 +293,9 @@ TrajectoryCost::TrajectoryCost(const RobotModel& model, const engine::MapReader&
     const double len = (lc.capsule.b - lc.capsule.a).norm();
     const int n = std::max(2, static_cast<int>(std::ceil(len / spacing)) + 1);
     m.stations.push_back(n);
+    std::vector<double> t(static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) t[static_cast<std::size_t>(i)] = static_cast<double>(i) / (n - 1);
+    m.station_t.push_back(std::move(t));
     m.station_count += static_cast<std::size_t>(n);
     m.point_count += static_cast<std::size_t>(n) * m.points_per_station + (config.end_caps ? 2 : 0);
   }
@@ -263,6 +321,9 @@ TrajectoryCost::TrajectoryCost(const RobotModel& model, const engine::MapReader&
     m.cost[static_cast<std::size_t>(i)] = c;
     marked[static_cast<std::size_t>(i)] = 1;
     ++m.costed;
+    const Eigen::Vector3d corner(k.x * res, k.y * res, k.z * res);
+    m.costed_lo = m.costed_lo.cwiseMin(corner);
+    m.costed_hi = m.costed_hi.cwiseMax(corner + Eigen::Vector3d::Constant(res));
   });
   m.gap = detail::gapField(m.region, marked, kGapRadiusCells);
   // Cells with a positive gap have no costed neighbour (uniformly 0); the others are
@@ -332,6 +393,40 @@ double TrajectoryCost::motionCostLowerBound(const Eigen::VectorXd& q0,
 CostSplit TrajectoryCost::pathCost(const std::vector<Eigen::VectorXd>& path) const {
   CostSplit total;
   for (std::size_t i = 1; i < path.size(); ++i) total += motionCost(path[i - 1], path[i]);
+  return total;
+}
+
+std::optional<CostSplit> TrajectoryCost::pathCostWithin(const std::vector<Eigen::VectorXd>& path,
+                                                        double bound, double* at_least) const {
+  if (path.size() < 2) {
+    if (at_least != nullptr) *at_least = 0.0;
+    return bound >= 0.0 ? std::optional<CostSplit>(CostSplit{}) : std::nullopt;
+  }
+  // rest[e]: the lower bounds of motions e.. summed, shrunk by a relative 1e-12 so that
+  // rounding cannot lift them above the costs they bound.
+  std::vector<double> rest(path.size(), 0.0);
+  for (std::size_t e = path.size() - 1; e-- > 0;) {
+    rest[e] = rest[e + 1] + motionCostLowerBound(path[e], path[e + 1]);
+  }
+  for (double& r : rest) r *= 1.0 - 1e-12;
+  const auto stop = [&](double value) {
+    if (at_least != nullptr) *at_least = value;
+    return std::nullopt;
+  };
+  if (rest[0] > bound) return stop(rest[0]);
+  // The sum of the motions' totals may round differently from the total of their sums:
+  // a motion stops only when above its room by more than that.
+  const double slack = 1e-12 * std::abs(bound) + 1e-15;
+  CostSplit total;
+  for (std::size_t e = 0; e + 1 < path.size(); ++e) {
+    // Room for this motion: what the bound leaves after the motions before and the bounds
+    // of those after.
+    const double room = bound - total.total() - rest[e + 1] + slack;
+    const CostSplit c = impl_->motion(path[e], path[e + 1], room, nullptr);
+    if (c.total() > room) return stop(total.total() + c.total() + rest[e + 1]);
+    total += c;
+  }
+  if (total.total() > bound) return stop(total.total());
   return total;
 }
 

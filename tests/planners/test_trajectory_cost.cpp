@@ -2,6 +2,7 @@
 
 #include <random>
 
+#include "dangermap/kernels/ray_traversal.hpp"
 #include "dangermap/planners/trajectory_cost.hpp"
 #include "planners_test_support.hpp"
 #include "planning_scene_support.hpp"
@@ -24,6 +25,34 @@ CostSplit bruteForce(const TrajectoryCost& cost, const engine::MapReader& map,
       for (int i = 0; i < pieces; ++i) {
         const Eigen::Vector3d mid = prev[p] + ((i + 0.5) / pieces) * d;
         sum.danger += d.norm() / pieces * map.costAt(mid);
+      }
+    }
+    prev.swap(cur);
+  }
+  sum.length_m /= static_cast<double>(cur.size());
+  sum.danger /= static_cast<double>(cur.size());
+  return sum;
+}
+
+// Eq. 4 on the same body points and states with the exact voxel spans of
+// kernels::segmentVoxelSpans for every segment of every point (no shortcuts).
+CostSplit spanReference(const TrajectoryCost& cost, const engine::MapReader& map,
+                        const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) {
+  const int n = cost.motionSteps(q0, q1);
+  const kernels::Grid grid(map.resolution());
+  CostSplit sum;
+  std::vector<Eigen::Vector3d> prev, cur;
+  std::vector<kernels::VoxelSpan> spans;
+  cost.bodyPoints(q0, prev);
+  for (int k = 1; k <= n; ++k) {
+    cost.bodyPoints(k == n ? q1 : Eigen::VectorXd(q0 + (static_cast<double>(k) / n) * (q1 - q0)),
+                    cur);
+    for (std::size_t p = 0; p < cur.size(); ++p) {
+      sum.length_m += (cur[p] - prev[p]).norm();
+      spans.clear();
+      kernels::segmentVoxelSpans(prev[p], cur[p], grid, spans);
+      for (const auto& sp : spans) {
+        sum.danger += sp.length_m * map.costAt(kernels::keyToPoint(sp.key, map.resolution()));
       }
     }
     prev.swap(cur);
@@ -85,6 +114,60 @@ TEST_F(TrajectoryCostTest, MatchesDenseBruteForce) {
     EXPECT_NEAR(fast.danger, fine.danger, 0.05 * fine.danger + 2e-3) << trial;
   }
   EXPECT_GE(with_danger, 3);  // the check exercised costed voxels
+}
+
+TEST_F(TrajectoryCostTest, MatchesTheVoxelSpanReference) {
+  // The cost's own voxel walk, its skipping of points far from costed voxels and of steps
+  // inside uniform danger, against every segment walked by kernels::segmentVoxelSpans: a
+  // small zone (most of the body far from it), uneven costs, and both samplings.
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<float> c(0.05f, 0.999f);
+  test::addDangerBox(map_, {0.3, -0.3, 0.3}, {0.6, 0.0, 0.6}, 0.4f);
+  test::forEachVoxelIn(map_, {0.2, 0.0, 0.1}, {0.7, 0.4, 0.7}, [&](const kernels::VoxelKey& k) {
+    if (rng() % 3 == 0) map_.setCost(k, c(rng), 1.0);
+  });
+  for (const TrajectoryCostConfig& cfg : {TrajectoryCostConfig{}, {1.0, 0, true, 0.0, 0.9}}) {
+    const TrajectoryCost cost(model_, map_, cfg);
+    int with_danger = 0;
+    for (int trial = 0; trial < 12; ++trial) {
+      Eigen::VectorXd q0(6), q1(6);
+      q0 << M_PI - 0.8, -1.2, 1.2, -1.6, -1.57, 0.0;
+      q1 << M_PI + 0.8, -1.2, 1.2, -1.6, -1.57, 0.0;
+      const Eigen::VectorXd r = test::randomJoints(model_, rng);
+      q0 += 0.1 * (r - q0);
+      q1 += 0.1 * (test::randomJoints(model_, rng) - q1);
+      const CostSplit fast = cost.motionCost(q0, q1);
+      const CostSplit ref = spanReference(cost, map_, q0, q1);
+      EXPECT_NEAR(fast.length_m, ref.length_m, 1e-12 * ref.length_m) << trial;
+      EXPECT_NEAR(fast.danger, ref.danger, 1e-9 * (ref.danger + 1e-3)) << trial;
+      with_danger += ref.danger > 1e-3;
+    }
+    EXPECT_GE(with_danger, 6);
+  }
+}
+
+TEST_F(TrajectoryCostTest, BoundedPathCostIsThePathCostOrALowerBoundAboveTheBound) {
+  std::mt19937 rng(9);
+  test::addDangerBox(map_, {0.2, -0.45, 0.4}, {1.0, 0.45, 0.6}, 0.7f);
+  const TrajectoryCost cost(model_, map_);
+  for (int trial = 0; trial < 6; ++trial) {
+    std::vector<Eigen::VectorXd> path = {test::randomJoints(model_, rng)};
+    for (int i = 0; i < 3; ++i) {
+      path.push_back(path.back() + 0.2 * (test::randomJoints(model_, rng) - path.back()));
+    }
+    const CostSplit exact = cost.pathCost(path);
+    const auto at = cost.pathCostWithin(path, exact.total());
+    ASSERT_TRUE(at.has_value());
+    EXPECT_EQ(at->length_m, exact.length_m);  // bit for bit
+    EXPECT_EQ(at->danger, exact.danger);
+    EXPECT_TRUE(cost.pathCostWithin(path, 2.0 * exact.total()).has_value());
+    for (double f : {0.999, 0.9, 0.5, 0.0}) {
+      double at_least = -1.0;
+      EXPECT_FALSE(cost.pathCostWithin(path, f * exact.total(), &at_least).has_value()) << f;
+      EXPECT_GT(at_least, f * exact.total());
+      EXPECT_LE(at_least, exact.total() * (1.0 + 1e-12));
+    }
+  }
 }
 
 TEST_F(TrajectoryCostTest, UniformDangerScalesTheLength) {

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "dangermap/engine/snapshot.hpp"
@@ -86,6 +87,13 @@ class TrajectoryCost {
   double motionCostLowerBound(const Eigen::VectorXd& q0, const Eigen::VectorXd& q1) const;
   /// Eq. 4 of a joint path (sum over its motions; 0 for fewer than two waypoints).
   CostSplit pathCost(const std::vector<Eigen::VectorXd>& path) const;
+  /// Eq. 4 of a joint path when its total is <= `bound`: then pathCost(path), bit for bit.
+  /// Otherwise nothing, and `*at_least` (if given) a lower bound on the path's total that
+  /// exceeds `bound`. For choosing the least-cost path among several: it stops as soon as the
+  /// motions evaluated so far plus the lower bounds (motionCostLowerBound) of the rest exceed
+  /// `bound`, often before evaluating any motion.
+  std::optional<CostSplit> pathCostWithin(const std::vector<Eigen::VectorXd>& path, double bound,
+                                          double* at_least = nullptr) const;
   /// Mean C_voxel over the voxels holding the body points at q (a state cost for BiTRRT).
   double stateDanger(const Eigen::VectorXd& q) const;
   /// Number of costed voxels within the robot's reach.
