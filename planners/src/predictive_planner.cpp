@@ -4,8 +4,10 @@
 #include <ompl/util/RandomNumbers.h>
 #include <time.h>
 
+#include <algorithm>
 #include <chrono>
 #include <deque>
+#include <limits>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -104,14 +106,58 @@ double jointPathLength(const JointPath& path) noexcept {
   return l;
 }
 
-// Eq. 4 total of a path when it is <= bound, else some value > bound (stops early).
-double pathCostWithin(const TrajectoryCost& cost, const JointPath& path, double bound) {
-  double total = 0.0;
-  for (std::size_t i = 1; i < path.size() && total <= bound; ++i) {
-    total += cost.motionCostWithin(path[i - 1], path[i], bound - total);
+namespace {
+// The least exact Eq. 4 among the smoothed solutions, each kept only if not above its raw
+// path (else the raw path replaces it): sets result.cost and result.solution_costs and returns
+// its index. Solutions are taken least search value first; each is evaluated only while it
+// can still be the least (TrajectoryCost::pathCostWithin), so a solution that cannot gets a
+// lower bound above the least as its solution cost. solutions[0]'s raw cost is `first_raw`.
+std::size_t pickLeastExactCost(const TrajectoryCost& cost, const std::vector<JointPath>& solutions,
+                               const CostSplit& first_raw,
+                               std::vector<detail::PathShortcutter>& smoothed, PlanResult& result) {
+  std::vector<std::size_t> order(smoothed.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    return smoothed[a].value() < smoothed[b].value();
+  });
+  const double inf = std::numeric_limits<double>::infinity();
+  std::size_t best = order.front();
+  CostSplit best_cost{inf, 0.0};
+  result.solution_costs.assign(smoothed.size(), inf);
+  for (std::size_t i : order) {
+    double smoothed_at_least = inf;
+    const std::optional<CostSplit> s =
+        cost.pathCostWithin(smoothed[i].path(), best_cost.total(), &smoothed_at_least);
+    // The raw path matters only where it is below the smoothed one (or, with the smoothed
+    // one above the least so far, below the least).
+    const double raw_bound = s ? s->total() : best_cost.total();
+    double raw_at_least = inf;
+    std::optional<CostSplit> raw;
+    if (i == 0) {
+      if (first_raw.total() <= raw_bound) raw = first_raw;
+      raw_at_least = first_raw.total();
+    } else {
+      raw = cost.pathCostWithin(solutions[i], raw_bound, &raw_at_least);
+    }
+    std::optional<CostSplit> kept = s;
+    if (raw && (!s || raw->total() < s->total())) {
+      kept = raw;
+      smoothed[i].path() = solutions[i];
+    }
+    if (!kept) {
+      result.solution_costs[i] = std::min(smoothed_at_least, raw_at_least);
+      continue;
+    }
+    result.solution_costs[i] = kept->total();
+    if (kept->total() < best_cost.total()) {
+      best = i;
+      best_cost = *kept;
+    }
   }
-  return total;
+  result.cost = best_cost;
+  return best;
 }
+}  // namespace
 
 struct PredictivePlanner::Impl {
   const RobotModel* model;
@@ -322,9 +368,9 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
 
   // Smooth: a few shortcuts on every solution, the rest of the attempts and the direct
   // motion on the one the search rates least. With the danger objective the search runs on
-  // the coarse estimate of Eq. 4 (search_cost); each smoothed path is then costed exactly
-  // and kept only if that is not above its raw path's exact cost (else the raw path is), and
-  // the least exact one is returned.
+  // the coarse estimate of Eq. 4 (search_cost); each smoothed path is then kept only if its
+  // exact cost is not above its raw path's (else the raw path is), and the least exact one is
+  // returned (pickLeastExactCost).
   const auto ts = Clock::now();
   const double ts_cpu = threadCpuSeconds();
   const detail::EdgeObjective objective = m.objective();
@@ -339,31 +385,15 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
   }
   smoothed[best].shortcutRandomly(cfg.shortcut_attempts - screening, m.rng, cfg.shortcut_patience);
   smoothed[best].shortcutDirectly();
-  std::vector<CostSplit> exact(smoothed.size());
-  for (std::size_t i = 0; i < smoothed.size(); ++i) {
-    exact[i] = m.cost.pathCost(smoothed[i].path());
-    if (!cfg.danger_objective) continue;
-    // Is the raw path cheaper? Its chord bound first, then its cost up to the smoothed one's.
-    double raw_bound = 0.0;
-    for (std::size_t e = 1; e < solutions[i].size(); ++e) {
-      raw_bound += m.cost.motionCostLowerBound(solutions[i][e - 1], solutions[i][e]);
+  if (cfg.danger_objective) {
+    best = pickLeastExactCost(m.cost, solutions, first_raw_cost, smoothed, result);
+  } else {
+    for (const auto& s : smoothed) {
+      result.solution_costs.push_back(m.cost.pathCost(s.path()).total());
     }
-    if (exact[i].total() <= raw_bound) continue;
-    const bool raw_cheaper =
-        i == 0 ? first_raw_cost.total() < exact[i].total()
-               : pathCostWithin(m.cost, solutions[i], exact[i].total()) < exact[i].total();
-    if (raw_cheaper) {
-      smoothed[i].path() = solutions[i];
-      exact[i] = i == 0 ? first_raw_cost : m.cost.pathCost(solutions[i]);
-    }
-  }
-  if (cfg.danger_objective) best = 0;
-  for (std::size_t i = 0; i < smoothed.size(); ++i) {
-    result.solution_costs.push_back(exact[i].total());
-    if (cfg.danger_objective && exact[i].total() < exact[best].total()) best = i;
+    result.cost = m.cost.pathCost(smoothed[best].path());
   }
   result.path = std::move(smoothed[best].path());
-  result.cost = exact[best];
   result.smoothing_s = since(ts);
   result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
   result.joint_length_rad = jointPathLength(result.path);

@@ -86,11 +86,14 @@ struct PlanResult {
   CostSplit cost;                 ///< Eq. 4 of `path` (length and danger)
   double joint_length_rad = 0.0;  ///< Σ |Δq| (L2) of `path`
   int solutions = 0;              ///< solutions found
-  std::vector<double> solution_costs;  ///< Eq. 4 total of every smoothed solution
-  CostSplit first_solution_cost;       ///< Eq. 4 of the first solution before smoothing
-  double first_solution_s = 0.0;       ///< time to the first solution
-  double planning_s = 0.0;             ///< time in RRT-Connect, all runs
-  double smoothing_s = 0.0;            ///< time smoothing, all solutions
+  /// Per solution, the Eq. 4 total of its smoothed path (or of its raw path where that is
+  /// less). With the danger objective, a solution shown to cost more than `path` before its
+  /// evaluation ended has a lower bound on that total instead (still above `cost.total()`).
+  std::vector<double> solution_costs;
+  CostSplit first_solution_cost;  ///< Eq. 4 of the first solution before smoothing
+  double first_solution_s = 0.0;  ///< time to the first solution
+  double planning_s = 0.0;        ///< time in RRT-Connect, all runs
+  double smoothing_s = 0.0;       ///< time smoothing, all solutions
   /// CPU time of the calling thread smoothing, all solutions (what smoothing_s would be on
   /// an idle machine, near enough).
   double smoothing_cpu_s = 0.0;
