@@ -1090,39 +1090,37 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const float cx = static_cast<float>(f.camera.cx), cy = static_cast<float>(f.camera.cy);
       const int W = f.camera.width, H = f.camera.height;
       const float fres = static_cast<float>(res);
+      const Eigen::Vector3f edge_x = T_cam_base.linear().col(0) * fres;
+      const Eigen::Vector3f edge_y = T_cam_base.linear().col(1) * fres;
+      const Eigen::Vector3f edge_z = T_cam_base.linear().col(2) * fres;
       // Whether a ray crosses the box of costed voxel k (not occupied this frame).
       auto boxSeenFree = [&](const VoxelKey& k) {
         // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
         const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
                                  static_cast<float>(k.z * res));
         const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
-        float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
-        bool behind = false, all_behind = true;
-        float zmin = std::numeric_limits<float>::infinity();
+        // The corners in the camera frame: the lower corner transformed, plus the box's edges
+        // (rotated once per frame). Rounding moves them by far less than the footprint's
+        // two-pixel margin and the millimetre depth slack below.
+        const Eigen::Vector3f q0 = T_cam_base * lo;
+        float qx[8], qy[8], qz[8];
         for (int corner = 0; corner < 8; ++corner) {
-          const Eigen::Vector3f p((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
-                                  (corner & 4) ? hi.z() : lo.z());
-          const Eigen::Vector3f q = T_cam_base * p;
-          zmin = std::min(zmin, q.z());
-          if (q.z() <= 1e-4f) {
-            behind = true;
-            continue;
-          }
-          all_behind = false;
-          const float uu = fx * q.x() / q.z() + cx, vv = fy * q.y() / q.z() + cy;
-          umin = std::min(umin, uu);
-          umax = std::max(umax, uu);
-          vmin = std::min(vmin, vv);
-          vmax = std::max(vmax, vv);
+          const Eigen::Vector3f q = q0 + ((corner & 1) ? edge_x : Eigen::Vector3f::Zero()) +
+                                    ((corner & 2) ? edge_y : Eigen::Vector3f::Zero()) +
+                                    ((corner & 4) ? edge_z : Eigen::Vector3f::Zero());
+          qx[corner] = q.x();
+          qy[corner] = q.y();
+          qz[corner] = q.z();
+        }
+        float zmin = qz[0];
+        bool behind = false, all_behind = true;
+        for (int corner = 0; corner < 8; ++corner) {
+          zmin = std::min(zmin, qz[corner]);
+          const bool b = qz[corner] <= 1e-4f;
+          behind = behind || b;
+          all_behind = all_behind && b;
         }
         if (all_behind) return false;
-        int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
-        if (!behind) {  // a box straddling the image plane searches the whole image
-          u0 = std::max(0, static_cast<int>(std::floor(umin)) - 2);
-          u1 = std::min(W - 1, static_cast<int>(std::ceil(umax)) + 2);
-          v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
-          v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
-        }
         // The depths come from the camera frame and the box from the base frame: a
         // millimetre of slack keeps rounding from dropping a ray that grazes the box.
         const float zcut = zmin - 1e-3f;
@@ -1137,22 +1135,37 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                  !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
         };
         // Most boxes that are seen free are crossed by the ray through their centre's
-        // pixel; try it before scanning the footprint (the answer is the same: that
-        // pixel is part of the scan).
-        bool found = false;
-        const Eigen::Vector3f qc = T_cam_base * (lo + Eigen::Vector3f::Constant(0.5f * fres));
+        // pixel; try it before projecting the corners and scanning the footprint (any
+        // crossing pixel decides, and this one is a pixel of the image).
+        const Eigen::Vector3f qc = q0 + 0.5f * (edge_x + edge_y + edge_z);
         if (qc.z() > 1e-4f) {
-          const float uc = fx * qc.x() / qc.z() + cx, vc = fy * qc.y() / qc.z() + cy;
-          // Any pixel of the footprint would do as the probe: rounding by truncation,
-          // and only inside the image, where the conversion cannot overflow.
+          const float iz = 1.0f / qc.z();
+          const float uc = fx * qc.x() * iz + cx, vc = fy * qc.y() * iz + cy;
+          // Rounding by truncation, and only inside the image, where the conversion cannot
+          // overflow.
           if (uc >= 0.0f && vc >= 0.0f && uc < static_cast<float>(W) &&
               vc < static_cast<float>(H)) {
             const int ui = static_cast<int>(uc + 0.5f), vi = static_cast<int>(vc + 0.5f);
-            if (ui >= u0 && ui <= u1 && vi >= v0 && vi <= v1) {
-              found = crosses(static_cast<std::size_t>(vi) * W + ui);
-            }
+            if (ui < W && vi < H && crosses(static_cast<std::size_t>(vi) * W + ui)) return true;
           }
         }
+        int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
+        if (!behind) {  // a box straddling the image plane searches the whole image
+          float umin = 1e30f, umax = -1e30f, vmin = 1e30f, vmax = -1e30f;
+          for (int corner = 0; corner < 8; ++corner) {
+            const float iz = 1.0f / qz[corner];
+            const float uu = fx * qx[corner] * iz + cx, vv = fy * qy[corner] * iz + cy;
+            umin = std::min(umin, uu);
+            umax = std::max(umax, uu);
+            vmin = std::min(vmin, vv);
+            vmax = std::max(vmax, vv);
+          }
+          u0 = std::max(0, static_cast<int>(std::floor(umin)) - 2);
+          u1 = std::min(W - 1, static_cast<int>(std::ceil(umax)) + 2);
+          v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
+          v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
+        }
+        bool found = false;
         // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
         // decides, so the order of the scan does not change the answer.
         const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
