@@ -1306,8 +1306,8 @@ std::vector<FrameStats> Integrator::integrateBatch(
       stats[i].apply_ms = msSince(ta);
       changed = true;
     }
+    if (changed) map_.publish();
   });
-  if (changed) map_.publish();
 
   for (std::size_t i = 0; i < frames.size(); ++i) {
     auto& s = stats[i];

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 #include <octomap/OcTree.h>
 
+#include <array>
 #include <atomic>
 #include <set>
 #include <thread>
@@ -308,6 +309,7 @@ TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
     using Voxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
     std::vector<std::vector<Voxel>> maps;
     std::vector<std::vector<std::size_t>> counts;
+    std::vector<std::vector<std::array<float, 3>>> occupied_now;
     for (int threads : {1, 2, 3}) {
       c.config.num_threads = threads;
       Integrator integ(c.config);
@@ -323,11 +325,19 @@ TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
       });
       maps.push_back(std::move(m));
       counts.push_back(std::move(n));
+      // The snapshot's occupied-now centres, in order (read by the reflex monitor by index).
+      std::vector<std::array<float, 3>> centres;
+      for (const auto& p : integ.snapshot()->occupiedNowCentres()) {
+        centres.push_back({p.x(), p.y(), p.z()});
+      }
+      occupied_now.push_back(std::move(centres));
     }
     ASSERT_GT(maps[0].size(), 100u) << c.name;
+    ASSERT_GT(occupied_now[0].size(), 100u) << c.name;
     for (std::size_t t = 1; t < maps.size(); ++t) {
       EXPECT_EQ(maps[0], maps[t]) << c.name << ", " << t + 1 << " threads";
       EXPECT_EQ(counts[0], counts[t]) << c.name << ", " << t + 1 << " threads";
+      EXPECT_EQ(occupied_now[0], occupied_now[t]) << c.name << ", " << t + 1 << " threads";
     }
   }
 }
