@@ -398,31 +398,42 @@ CostSplit TrajectoryCost::pathCost(const std::vector<Eigen::VectorXd>& path) con
 
 std::optional<CostSplit> TrajectoryCost::pathCostWithin(const std::vector<Eigen::VectorXd>& path,
                                                         double bound, double* at_least) const {
-  if (path.size() < 2) {
-    if (at_least != nullptr) *at_least = 0.0;
-    return bound >= 0.0 ? std::optional<CostSplit>(CostSplit{}) : std::nullopt;
-  }
-  // rest[e]: the lower bounds of motions e.. summed, shrunk by a relative 1e-12 so that
-  // rounding cannot lift them above the costs they bound.
-  std::vector<double> rest(path.size(), 0.0);
-  for (std::size_t e = path.size() - 1; e-- > 0;) {
-    rest[e] = rest[e + 1] + motionCostLowerBound(path[e], path[e + 1]);
-  }
-  for (double& r : rest) r *= 1.0 - 1e-12;
   const auto stop = [&](double value) {
     if (at_least != nullptr) *at_least = value;
     return std::nullopt;
   };
-  if (rest[0] > bound) return stop(rest[0]);
+  if (!(bound >= 0.0)) return stop(0.0);
+  if (bound == std::numeric_limits<double>::infinity()) return pathCost(path);
+  if (path.size() < 2) return CostSplit{};
+  // The motions' lower bounds (motionCostLowerBound's, each waypoint's body points taken
+  // once), shrunk by a relative 1e-12 so that rounding cannot lift them above the costs
+  // they bound; stopping as soon as their sum exceeds the bound.
+  const Impl& m = *impl_;
+  CostScratch& s = costScratch();
+  constexpr double kShrink = 1.0 - 1e-12;
+  std::vector<double> rest(path.size(), 0.0);  // rest[e]: the bounds of motions e.. summed
+  double sum = 0.0;
+  m.sample(path[0], s, s.prev, s.prev_stations);
+  for (std::size_t e = 0; e + 1 < path.size(); ++e) {
+    m.sample(path[e + 1], s, s.cur, s.cur_stations);
+    double d = 0.0;
+    for (std::size_t p = 0; p < s.cur.size(); ++p) d += (s.cur[p] - s.prev[p]).norm();
+    rest[e] = d / static_cast<double>(m.point_count);
+    sum += rest[e];
+    if (sum * kShrink > bound) return stop(sum * kShrink);
+    std::swap(s.prev, s.cur);
+  }
+  for (std::size_t e = path.size() - 1; e-- > 0;) rest[e] = rest[e] + rest[e + 1];
+  for (double& r : rest) r *= kShrink;
   // The sum of the motions' totals may round differently from the total of their sums:
   // a motion stops only when above its room by more than that.
-  const double slack = 1e-12 * std::abs(bound) + 1e-15;
+  const double slack = 1e-12 * bound + 1e-15;
   CostSplit total;
   for (std::size_t e = 0; e + 1 < path.size(); ++e) {
     // Room for this motion: what the bound leaves after the motions before and the bounds
     // of those after.
     const double room = bound - total.total() - rest[e + 1] + slack;
-    const CostSplit c = impl_->motion(path[e], path[e + 1], room, nullptr);
+    const CostSplit c = m.motion(path[e], path[e + 1], room, nullptr);
     if (c.total() > room) return stop(total.total() + c.total() + rest[e + 1]);
     total += c;
   }
