@@ -85,11 +85,17 @@ void PathShortcutter::tryShortcut(const Point& a, const Point& b) {
       (ca.back() - ca[static_cast<std::size_t>(a.k)]) + cb[static_cast<std::size_t>(b.k)];
   for (std::size_t e = a.edge + 1; e < b.edge; ++e) old_part += cumulative_[e].back();
   const double bound = old_part - kEps;
-  // Cheapest rejection first: the bound needs two states; the objective (a coarse estimate
-  // in the planner) stops once above the bound; the collision check of a free motion poses
-  // the whole body at every state.
+  // Cheapest rejection first: the bound needs two states; one state of the motion check, the
+  // middle one, where most shortcuts that collide do; the objective (a coarse estimate in the
+  // planner) stops once above the bound; the whole motion check last.
   if (objective_->lower_bound(qa, qb) >= bound) {
     ++stats_.bound_rejected;
+    return;
+  }
+  const int n_check = checker_->motionSteps(qa, qb);
+  if (n_check > 1 &&
+      !checker_->isFree(qa + (static_cast<double>(n_check / 2) / n_check) * (qb - qa))) {
+    ++stats_.collision_rejected;
     return;
   }
   std::vector<double> mid;

@@ -39,8 +39,9 @@ struct ShortcutStats {
 /// Shortcuts one path. Every edge is evaluated once, with its cumulative value at each of its
 /// sample states (see EdgeObjective). Shortcut end points are sample states of their edges,
 /// so these cached values give the value of the replaced part and of the kept partial edges;
-/// only the new motion is evaluated: first its lower bound, then its value within the
-/// replaced part's, then its collision check (checker.motionFree, the planner's resolution).
+/// only the new motion is evaluated: first its lower bound, then its middle state (one that
+/// checker.motionFree checks), then its value within the replaced part's, then its collision
+/// check (checker.motionFree, the planner's resolution).
 /// A shortcut is taken only when its motion is free and the path's value (Σ over edges) drops
 /// by more than 1e-9. The checker and the objective must outlive this object.
 class PathShortcutter {
