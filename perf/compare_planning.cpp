@@ -1,24 +1,28 @@
 // Planning in the paper's workcell: dangermap's PredictivePlanner (fast collision path, K
 // RRT-Connect solutions, Eq. 4 smoothing, least-cost pick) against plain OMPL RRT-Connect
 // with an fcl::OcTree check and OMPL's PathSimplifier (MoveIt's approach), and against OMPL
-// BiTRRT on the same Eq. 4 cost. A static box blocks the direct motion; a band of danger
-// (none, low 0.1, medium 0.5, high 0.999) lies across the way over it; start/goal pairs are
-// drawn with a fixed seed. Prints a table and, last, one JSON line.
+// BiTRRT on the same danger (its path judged by Eq. 4). A static box blocks the direct motion; a
+// band of danger (none, low 0.1, medium 0.5, high 0.999) lies across the way over it; start/goal
+// pairs are drawn with a fixed seed. Prints a table and, last, one JSON line (null where a method
+// solved nothing).
 //
 //   compare_planning [--problems-per-level N] [--tiny]
 //
 // --tiny: 2 problems per level and a 0.2 s BiTRRT cap, for CI. OMPL's RNG is seeded once
 // per process (dangermap::planners::seedOmpl), so a run is repeatable up to timing effects.
 
+#include <ompl/base/MotionValidator.h>
 #include <ompl/base/OptimizationObjective.h>
 #include <ompl/base/SpaceInformation.h>
 #include <ompl/base/goals/GoalState.h>
+#include <ompl/base/objectives/MechanicalWorkOptimizationObjective.h>
 #include <ompl/base/spaces/RealVectorStateSpace.h>
 #include <ompl/geometric/PathGeometric.h>
 #include <ompl/geometric/PathSimplifier.h>
 #include <ompl/geometric/planners/rrt/BiTRRT.h>
 #include <ompl/geometric/planners/rrt/RRTConnect.h>
 
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -64,8 +68,40 @@ Eigen::VectorXd toEigen(const ob::State* s) {
   return Eigen::Map<const Eigen::VectorXd>(s->as<ob::RealVectorStateSpace::StateType>()->values, 6);
 }
 
+// Motions checked as dangermap's planner checks them (CollisionChecker::motionFree).
+class CheckerMotionValidator : public ob::MotionValidator {
+ public:
+  CheckerMotionValidator(const ob::SpaceInformationPtr& si, const CollisionChecker& checker)
+      : ob::MotionValidator(si), checker_(checker) {}
+  bool checkMotion(const ob::State* a, const ob::State* b) const override {
+    return checker_.motionFree(toEigen(a), toEigen(b));
+  }
+  bool checkMotion(const ob::State* a, const ob::State* b,
+                   std::pair<ob::State*, double>& last_valid) const override {
+    const Eigen::VectorXd qa = toEigen(a), qb = toEigen(b);
+    double f = 0.0;
+    if (checker_.motionFree(qa, qb, f)) return true;
+    if (last_valid.first != nullptr) {
+      const Eigen::VectorXd q = qa + f * (qb - qa);
+      auto* v = last_valid.first->as<ob::RealVectorStateSpace::StateType>()->values;
+      for (unsigned j = 0; j < 6; ++j) v[j] = q(j);
+    }
+    last_valid.second = f;
+    return false;
+  }
+
+ private:
+  const CollisionChecker& checker_;
+};
+
+// Joint space with the checker for states. Motions: OMPL's DiscreteMotionValidator at the
+// half-voxel step for the largest lever arm, or (own_motions) the checker's own motion check,
+// as dangermap's planner uses it, with OMPL's default resolution. For BiTRRT the resolution
+// matters beyond motions: it only tries to connect its trees within 10 longest valid
+// segments, 0.25 rad at the half-voxel step, and then hardly ever connected them.
 ob::SpaceInformationPtr makeSpace(const planners::RobotModel& model,
-                                  const CollisionChecker& checker, CheckerBackend backend) {
+                                  const CollisionChecker& checker, CheckerBackend backend,
+                                  bool own_motions = false) {
   auto space = std::make_shared<ob::RealVectorStateSpace>(6);
   ob::RealVectorBounds b(6);
   for (unsigned j = 0; j < 6; ++j) {
@@ -77,11 +113,14 @@ ob::SpaceInformationPtr makeSpace(const planners::RobotModel& model,
   si->setStateValidityChecker([&checker, backend](const ob::State* s) {
     return checker.check(toEigen(s), backend) == planners::Contact::kNone;
   });
-  // OMPL's DiscreteMotionValidator at the same half-voxel step for the largest lever arm.
-  double rmax = 0.0;
-  for (double r : checker.sweepBound().jointRadii()) rmax = std::max(rmax, r);
-  const double step_rad = 0.5 * checker.resolution() / rmax;
-  si->setStateValidityCheckingResolution(step_rad / space->getMaximumExtent());
+  if (own_motions) {
+    si->setMotionValidator(std::make_shared<CheckerMotionValidator>(si, checker));
+  } else {
+    double rmax = 0.0;
+    for (double r : checker.sweepBound().jointRadii()) rmax = std::max(rmax, r);
+    const double step_rad = 0.5 * checker.resolution() / rmax;
+    si->setStateValidityCheckingResolution(step_rad / space->getMaximumExtent());
+  }
   si->setup();
   return si;
 }
@@ -104,21 +143,32 @@ JointPath toPath(const og::PathGeometric& p) {
   return out;
 }
 
-// Eq. 4 as an OMPL objective for BiTRRT: state cost = body danger, motion cost = Eq. 4.
-class Eq4Objective : public ob::OptimizationObjective {
+// BiTRRT is T-RRT grown from both ends: it plans on a cost map of states, and its transition
+// test refuses a motion by the cost it climbs (the mechanical work, OMPL's
+// MechanicalWorkOptimizationObjective). The map here is the body's danger (TrajectoryCost::
+// stateDanger, the mean voxel cost at the Eq. 4 body points); its path is then judged by
+// Eq. 4 like the others. (Eq. 4 itself as the motion cost, path length included, is not what
+// the test is built for: every motion then costs more than the states' cost range, each
+// accepted one cools the temperature by orders of magnitude, and the search stalls.)
+class DangerWorkObjective : public ob::MechanicalWorkOptimizationObjective {
  public:
-  Eq4Objective(const ob::SpaceInformationPtr& si, const TrajectoryCost& cost)
-      : ob::OptimizationObjective(si), cost_(cost) {}
+  DangerWorkObjective(const ob::SpaceInformationPtr& si, const TrajectoryCost& cost)
+      : ob::MechanicalWorkOptimizationObjective(si), cost_(cost) {}
   ob::Cost stateCost(const ob::State* s) const override {
     return ob::Cost(cost_.stateDanger(toEigen(s)));
-  }
-  ob::Cost motionCost(const ob::State* a, const ob::State* b) const override {
-    return ob::Cost(cost_.motionCost(toEigen(a), toEigen(b)).total());
   }
 
  private:
   const TrajectoryCost& cost_;
 };
+
+// JSON number, null when not finite (a median over no solved problem).
+std::string num(double v, int decimals = 4) {
+  if (!std::isfinite(v)) return "null";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
 
 void print(const char* name, const MethodStats& m) {
   std::printf(
@@ -129,13 +179,11 @@ void print(const char* name, const MethodStats& m) {
 }
 
 std::string json(const MethodStats& m) {
-  char buf[512];
-  std::snprintf(buf, sizeof buf,
-                "{\"success_rate\":%.4f,\"median_first_solution_ms\":%.4f,"
-                "\"median_best_of_k_ms\":%.4f,\"median_smoothing_ms\":%.4f,\"median_cost\":%.4f}",
-                m.attempted ? double(m.solved) / m.attempted : 0.0, perf::median(m.first_ms),
-                perf::median(m.total_ms), perf::median(m.smooth_ms), perf::median(m.cost));
-  return buf;
+  return "{\"success_rate\":" + num(m.attempted ? double(m.solved) / m.attempted : 0.0) +
+         ",\"median_first_solution_ms\":" + num(perf::median(m.first_ms)) +
+         ",\"median_best_of_k_ms\":" + num(perf::median(m.total_ms)) +
+         ",\"median_smoothing_ms\":" + num(perf::median(m.smooth_ms)) +
+         ",\"median_cost\":" + num(perf::median(m.cost)) + "}";
 }
 
 }  // namespace
@@ -208,7 +256,7 @@ int main(int argc, char** argv) {
     }
 
     const auto si_fcl = makeSpace(model, checker, CheckerBackend::kFcl);
-    const auto si_fast = makeSpace(model, checker, CheckerBackend::kFast);
+    const auto si_fast = makeSpace(model, checker, CheckerBackend::kFast, true);
     for (int p = 0; p < per_level; ++p) {
       Eigen::VectorXd a(6), b(6);
       do {
@@ -256,11 +304,12 @@ int main(int argc, char** argv) {
         }
       }
 
-      // BiTRRT on Eq. 4 (fast checker for validity, like ours).
+      // BiTRRT on the danger (states and motions checked like ours, our range).
       {
         auto pdef = makeProblem(si_fast, a, b);
-        pdef->setOptimizationObjective(std::make_shared<Eq4Objective>(si_fast, cost));
+        pdef->setOptimizationObjective(std::make_shared<DangerWorkObjective>(si_fast, cost));
         auto bt = std::make_shared<og::BiTRRT>(si_fast);
+        bt->setRange(planner.config().range_rad);
         bt->setProblemDefinition(pdef);
         bt->setup();
         ++bitrrt.attempted;
@@ -288,20 +337,21 @@ int main(int argc, char** argv) {
   std::printf("%-26s smoothing CPU time %.2f ms per solution\n", "",
               perf::median(ours.smooth_cpu_ms));
   print("OMPL RRTConnect+FCL", rrt_fcl);
-  print("OMPL BiTRRT (Eq.4)", bitrrt);
+  print("OMPL BiTRRT (danger)", bitrrt);
   const double fast = perf::median(fast_rate), fcl = perf::median(fcl_rate);
   std::printf("collision checks/s: fast %.0f, FCL %.0f (%.1fx)\n", fast, fcl, fast / fcl);
   std::printf("cost ratio vs a single RRT-Connect solution on danger problems: median %.3f\n",
               perf::median(ratio_vs_single));
   std::printf(
-      "{\"problems\":%d,\"success_rate\":%.4f,\"median_first_solution_ms\":%.4f,"
-      "\"median_smoothing_ms\":%.4f,\"median_smoothing_cpu_ms\":%.4f,"
-      "\"median_best_of_k_ms\":%.4f,\"cost_ratio_vs_single\":%.4f,"
-      "\"collision_speedup_vs_fcl\":%.2f,\"fast_checks_per_s\":%.0f,\"fcl_checks_per_s\":%.0f,"
+      "{\"problems\":%d,\"success_rate\":%s,\"median_first_solution_ms\":%s,"
+      "\"median_smoothing_ms\":%s,\"median_smoothing_cpu_ms\":%s,"
+      "\"median_best_of_k_ms\":%s,\"cost_ratio_vs_single\":%s,"
+      "\"collision_speedup_vs_fcl\":%s,\"fast_checks_per_s\":%s,\"fcl_checks_per_s\":%s,"
       "\"peers\":{\"ompl_rrtconnect_fcl\":%s,\"ompl_bitrrt\":%s}}\n",
-      problems, ours.attempted ? double(ours.solved) / ours.attempted : 0.0,
-      perf::median(ours.first_ms), perf::median(ours.smooth_ms), perf::median(ours.smooth_cpu_ms),
-      perf::median(ours.total_ms), perf::median(ratio_vs_single), fast / fcl, fast, fcl,
-      json(rrt_fcl).c_str(), json(bitrrt).c_str());
+      problems, num(ours.attempted ? double(ours.solved) / ours.attempted : 0.0).c_str(),
+      num(perf::median(ours.first_ms)).c_str(), num(perf::median(ours.smooth_ms)).c_str(),
+      num(perf::median(ours.smooth_cpu_ms)).c_str(), num(perf::median(ours.total_ms)).c_str(),
+      num(perf::median(ratio_vs_single)).c_str(), num(fast / fcl, 2).c_str(), num(fast, 0).c_str(),
+      num(fcl, 0).c_str(), json(rrt_fcl).c_str(), json(bitrrt).c_str());
   return 0;
 }
