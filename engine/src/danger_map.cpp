@@ -128,32 +128,40 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   // the same operations in the same order.
   const int threads = tbb::this_task_arena::max_concurrency();
   if (threads > 1 && !track_changes_ && u.occupied.size() + u.observed_free.size() >= 1024) {
-    const auto tasks = static_cast<std::size_t>(threads);
+    // More tasks than threads, so that a thread the system holds back does not hold up the
+    // others (they take its tasks).
+    const auto tasks = static_cast<std::size_t>(threads) * 4;
     ApplyStats stats;
     const int cam = u.camera_id;
     const auto bit = static_cast<std::uint16_t>(1u << cam);
     // Every key's block, looked up (and created or copied on write) here, in the order
     // apply() does it: the tasks below neither probe nor change the hash table or the block
     // list, they only change the voxels of the blocks they own.
+    // Each key goes to the task that owns its block (by index, in list order).
+    using Owned = std::vector<std::vector<std::uint32_t>>;
     auto resolve = [&](const std::vector<VoxelKey>& keys, bool create,
-                       std::vector<VoxelBlock*>& out) {
+                       std::vector<VoxelBlock*>& out, Owned& owned) {
       out.resize(keys.size());
+      owned.assign(tasks, {});
       BlockKey last{INT32_MIN, INT32_MIN, INT32_MIN};
       VoxelBlock* b = nullptr;
+      std::size_t owner = 0;
       for (std::size_t j = 0; j < keys.size(); ++j) {
         const BlockKey bk = blockOf(keys[j]);
         if (!(bk == last) || (create && b == nullptr)) {
           last = bk;
           b = create ? &grid_.mutableBlock(bk) : grid_.mutableBlockIfExists(bk);
+          owner = blockOwner(bk, tasks);
         }
         out[j] = b;
+        if (b != nullptr) owned[owner].push_back(static_cast<std::uint32_t>(j));
       }
     };
-    resolve(camera_occupied_[cam], false, scratch_block_);
-    std::vector<VoxelBlock*> occupied_blocks, free_blocks;
-    resolve(u.occupied, true, occupied_blocks);
-    resolve(u.observed_free, false, free_blocks);
-    const std::vector<VoxelBlock*>& previous_blocks = scratch_block_;
+    std::vector<VoxelBlock*> previous_blocks, occupied_blocks, free_blocks;
+    Owned previous_owned, occupied_owned, free_owned;
+    resolve(camera_occupied_[cam], false, previous_blocks, previous_owned);
+    resolve(u.occupied, true, occupied_blocks, occupied_owned);
+    resolve(u.observed_free, false, free_blocks, free_owned);
     struct TaskResult {
       std::vector<float> cost, dt;
       std::vector<VoxelBlock*> block;
@@ -162,10 +170,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     };
     std::vector<TaskResult> results(tasks);
     tbb::parallel_for(std::size_t{0}, tasks, [&](std::size_t t) {
-      auto own = [&](VoxelBlock* b) { return b != nullptr && blockOwner(b->key, tasks) == t; };
-      for (std::size_t j = 0; j < camera_occupied_[cam].size(); ++j) {
+      for (const std::uint32_t j : previous_owned[t]) {
         VoxelBlock* b = previous_blocks[j];
-        if (!own(b)) continue;
         const VoxelKey& k = camera_occupied_[cam][j];
         const int i = voxelIndexInBlock(k);
         if (b->occupied_cameras[i] & bit) {
@@ -173,9 +179,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
           if (b->occupied_cameras[i] == 0) --b->occupied_count;
         }
       }
-      for (std::size_t j = 0; j < u.occupied.size(); ++j) {
+      for (const std::uint32_t j : occupied_owned[t]) {
         VoxelBlock* b = occupied_blocks[j];
-        if (!own(b)) continue;
         const VoxelKey& k = u.occupied[j];
         const int i = voxelIndexInBlock(k);
         setCostInBlock(*b, i, k, config_.occupied_cost, u.stamp_s);
@@ -183,9 +188,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
         b->occupied_cameras[i] |= bit;
       }
       TaskResult& r = results[t];
-      for (std::size_t j = 0; j < u.observed_free.size(); ++j) {
+      for (const std::uint32_t j : free_owned[t]) {
         VoxelBlock* b = free_blocks[j];
-        if (!own(b)) continue;
         const VoxelKey& k = u.observed_free[j];
         const int i = voxelIndexInBlock(k);
         if (!b->isCosted(i)) continue;
