@@ -359,77 +359,39 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
                                               wp, lin + r.begin());
                     });
 
-  // Pass 2: unique voxels (and centroid sums) through the cells' stamps. Neighbouring pixels
-  // mostly fall in the voxel of the pixel before them, so the work goes by runs of points in
-  // one cell: a run costs one stamp test and, with centroids, one load and store of the sums
-  // (added to in point order, so the sums are those of a point-by-point pass). The cells are
-  // collected first and turned into keys in one pass afterwards.
+  // Pass 2: the unique voxels, in ascending cell order (uniqueCellsAscending), then with
+  // centroids the sums: every point adds to its voxel's slot, in point order (so the sums are
+  // those of a point-by-point pass), the points outside the workspace to a spare slot, so the
+  // loop has no branch. The cells are turned into keys in one pass afterwards.
   s.unique_cells.resize(n);
-  // The centroid sums only ever grow (entries below the frame's voxel count are valid), so
-  // that a frame does not zero-fill what the previous one shrank.
-  if (centroids && s.sum_x.size() < n) {
-    s.sum_x.resize(n);
-    s.sum_y.resize(n);
-    s.sum_z.resize(n);
-    s.count.resize(n);
-  }
   std::uint32_t* cells = s.unique_cells.data();
-  std::uint32_t* occ = s.occ_stamp.data();
-  std::uint32_t* slot = s.slot.data();
-  std::size_t nu = 0;
-  std::uint32_t run = kNotInside;  // cell of the current run
+  const std::size_t nu = uniqueCellsAscending(s, ws.cellCount(), n, gen);
   if (centroids) {
+    if (s.sum_x.size() < nu + 1) {
+      s.sum_x.resize(n + 1);
+      s.sum_y.resize(n + 1);
+      s.sum_z.resize(n + 1);
+      s.count.resize(n + 1);
+    }
+    std::uint32_t* slot = s.slot.data();  // cellCount() + 1 entries, the last for kNoCell
+    const auto spare_cell = static_cast<std::uint32_t>(ws.cellCount());
+    for (std::size_t j = 0; j < nu; ++j) slot[cells[j]] = static_cast<std::uint32_t>(j);
+    slot[spare_cell] = static_cast<std::uint32_t>(nu);
     float* sx = s.sum_x.data();
     float* sy = s.sum_y.data();
     float* sz = s.sum_z.data();
     std::uint32_t* sc = s.count.data();
-    std::uint32_t j = 0, count = 0;
-    float ax = 0.0f, ay = 0.0f, az = 0.0f;
+    std::fill(sx, sx + nu + 1, 0.0f);
+    std::fill(sy, sy + nu + 1, 0.0f);
+    std::fill(sz, sz + nu + 1, 0.0f);
+    std::fill(sc, sc + nu + 1, 0u);
     for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t cell = lin[i];
-      if (cell == run) {
-        if (cell == kNotInside) continue;
-        ax += X[i];
-        ay += Y[i];
-        az += Z[i];
-        ++count;
-        continue;
-      }
-      if (run != kNotInside) {
-        sx[j] = ax;
-        sy[j] = ay;
-        sz[j] = az;
-        sc[j] = count;
-      }
-      run = cell;
-      if (cell == kNotInside) continue;
-      if (occ[cell] != gen) {
-        occ[cell] = gen;
-        slot[cell] = static_cast<std::uint32_t>(nu);
-        cells[nu] = cell;
-        j = static_cast<std::uint32_t>(nu++);
-        ax = ay = az = 0.0f;
-        count = 0;
-      } else {
-        j = slot[cell];
-        ax = sx[j];
-        ay = sy[j];
-        az = sz[j];
-        count = sc[j];
-      }
-      ax += X[i];
-      ay += Y[i];
-      az += Z[i];
-      ++count;
+      const std::uint32_t j = slot[std::min(lin[i], spare_cell)];
+      sx[j] += X[i];
+      sy[j] += Y[i];
+      sz[j] += Z[i];
+      sc[j] += 1;
     }
-    if (run != kNotInside) {
-      sx[j] = ax;
-      sy[j] = ay;
-      sz[j] = az;
-      sc[j] = count;
-    }
-  } else {
-    nu = uniqueCellsAscending(s, ws.cellCount(), n, gen);
   }
   // Exact mode without downsampling casts a ray to every workspace point.
   const bool point_rays = exact && !centroids && build_rays;
@@ -739,7 +701,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   if (ws.valid() && s.occ_stamp.size() != ws.cellCount()) {
     s.occ_stamp.assign(ws.cellCount(), 0);
     s.hit_stamp.assign(ws.cellCount(), 0);
-    s.slot.assign(ws.cellCount(), 0);
+    s.slot.assign(ws.cellCount() + 1, 0);
     s.generation = 0;
   }
   s.generation += 2;       // gen for endpoints, gen + 1 for ray hits
