@@ -388,10 +388,11 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
   if (cfg.danger_objective) {
     best = pickLeastExactCost(m.cost, solutions, first_raw_cost, smoothed, result);
   } else {
-    for (const auto& s : smoothed) {
-      result.solution_costs.push_back(m.cost.pathCost(s.path()).total());
+    for (std::size_t i = 0; i < smoothed.size(); ++i) {
+      const CostSplit c = m.cost.pathCost(smoothed[i].path());
+      result.solution_costs.push_back(c.total());
+      if (i == best) result.cost = c;
     }
-    result.cost = m.cost.pathCost(smoothed[best].path());
   }
   result.path = std::move(smoothed[best].path());
   result.smoothing_s = since(ts);
