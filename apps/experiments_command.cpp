@@ -368,7 +368,7 @@ int runSimIntrusion(int argc, char** argv) {
   std::uint64_t contacts = 0;
   double min_sep = 1e9, worst_reaction = 0.0;
   int reacted = 0;
-  std::cout << "trial  appear s  reaction ms  contacts  min separation m\n";
+  std::cout << "trial  appear s  clearance m  reaction ms  contacts  min separation m\n";
   for (std::size_t i = 0; i < r.trials.size(); ++i) {
     const auto& t = r.trials[i];
     contacts += t.contacts;
@@ -378,15 +378,16 @@ int runSimIntrusion(int argc, char** argv) {
       worst_reaction = std::max(worst_reaction, t.reaction_s);
     }
     trials.push_back({{"appear_s", t.appear_s},
+                      {"appear_clearance_m", t.appear_clearance_m},
                       {"first_frame_s", t.first_frame_s},
                       {"first_reflex_s", t.first_reflex_s},
                       {"reaction_s", t.reaction_s},
                       {"contacts", t.contacts},
                       {"min_separation_m", t.min_separation_m}});
     std::cout << std::setw(5) << i << std::fixed << std::setprecision(3) << std::setw(10)
-              << t.appear_s << std::setw(13) << std::setprecision(1) << t.reaction_s * 1000.0
-              << std::setw(10) << t.contacts << std::setw(18) << std::setprecision(3)
-              << t.min_separation_m << "\n";
+              << t.appear_s << std::setw(13) << t.appear_clearance_m << std::setw(13)
+              << std::setprecision(1) << t.reaction_s * 1000.0 << std::setw(10) << t.contacts
+              << std::setw(18) << std::setprecision(3) << t.min_separation_m << "\n";
   }
   const nlohmann::json j = {{"trials", trials},
                             {"contacts", contacts},

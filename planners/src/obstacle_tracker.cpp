@@ -15,6 +15,17 @@ void ObstacleTrackerConfig::validate() const {
   if (!(gate_m > 0.0) || !std::isfinite(gate_m)) {
     throw makeError("ObstacleTrackerConfig: gate_m must be finite and > 0, got ", gate_m);
   }
+  if (!(fragment_distance_m >= 0.0) || !std::isfinite(fragment_distance_m)) {
+    throw makeError("ObstacleTrackerConfig: fragment_distance_m must be finite and >= 0, got ",
+                    fragment_distance_m);
+  }
+  if (velocity_min_voxels == 0) {
+    throw makeError("ObstacleTrackerConfig: velocity_min_voxels must be >= 1");
+  }
+  if (!(velocity_size_ratio >= 1.0) || !std::isfinite(velocity_size_ratio)) {
+    throw makeError("ObstacleTrackerConfig: velocity_size_ratio must be finite and >= 1, got ",
+                    velocity_size_ratio);
+  }
   if (!(velocity_baseline_s >= 0.0) || !std::isfinite(velocity_baseline_s)) {
     throw makeError("ObstacleTrackerConfig: velocity_baseline_s must be >= 0, got ",
                     velocity_baseline_s);
@@ -184,25 +195,33 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     TrackedObstacle& tr = tracks_[p.track];
     // Velocity over the baseline: against the newest recent centroid at least that old.
     const Eigen::Vector3d& c_new = meas[p.m].centroid;
-    const std::pair<double, Eigen::Vector3d>* ref = nullptr;
+    const std::size_t n_new = found[p.m].size();
+    const TrackedObstacle::Sample* ref = nullptr;
     for (auto it = tr.recent.rbegin(); it != tr.recent.rend(); ++it) {
-      if (stamp_s - it->first >= config_.velocity_baseline_s) {
+      if (stamp_s - it->stamp_s >= config_.velocity_baseline_s) {
         ref = &*it;
         break;
       }
     }
+    // Only clusters big enough, and of comparable size then and now, measure motion.
+    if (ref != nullptr &&
+        (n_new < config_.velocity_min_voxels || ref->voxels < config_.velocity_min_voxels ||
+         static_cast<double>(std::max(n_new, ref->voxels)) >
+             config_.velocity_size_ratio * static_cast<double>(std::min(n_new, ref->voxels)))) {
+      ref = nullptr;
+    }
     if (ref != nullptr) {
-      const Eigen::Vector3d measured = (c_new - ref->second) / (stamp_s - ref->first);
+      const Eigen::Vector3d measured = (c_new - ref->centroid) / (stamp_s - ref->stamp_s);
       tr.velocity =
           !tr.has_velocity
               ? measured
               : Eigen::Vector3d(tr.velocity + config_.velocity_gain * (measured - tr.velocity));
       tr.has_velocity = true;
     }
-    tr.recent.emplace_back(stamp_s, c_new);
+    tr.recent.push_back({stamp_s, c_new, n_new});
     const double keep_s = std::max(2.0 * config_.velocity_baseline_s, 0.2);
     std::size_t drop = 0;
-    while (drop + 1 < tr.recent.size() && stamp_s - tr.recent[drop + 1].first >= keep_s) ++drop;
+    while (drop + 1 < tr.recent.size() && stamp_s - tr.recent[drop + 1].stamp_s >= keep_s) ++drop;
     tr.recent.erase(tr.recent.begin(), tr.recent.begin() + static_cast<std::ptrdiff_t>(drop));
     tr.centroid = meas[p.m].centroid;
     tr.bounds = meas[p.m].bounds;
@@ -210,6 +229,20 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     groupIntoBlocks(tr, resolution_m);
     tr.last_seen_s = stamp_s;
     ++tr.observations;
+  }
+  // An unmatched cluster appeared unless tracking just began or it lies beside a known
+  // obstacle (a part of one that split off or came out from behind the arm).
+  std::vector<char> appeared(meas.size(), 0);
+  for (std::size_t m = 0; m < meas.size(); ++m) {
+    if (meas_used[m] || !std::isfinite(last_stamp_s_)) continue;
+    appeared[m] = 1;
+    for (const TrackedObstacle& known : tracks_) {
+      const Eigen::AlignedBox3d& b = known.bounds;
+      const Eigen::Vector3d gap = (b.min() - meas[m].bounds.max())
+                                      .cwiseMax(meas[m].bounds.min() - b.max())
+                                      .cwiseMax(Eigen::Vector3d::Zero());
+      if (gap.norm() <= config_.fragment_distance_m) appeared[m] = 0;
+    }
   }
   // Unmatched tracks age out; unmatched clusters start tracks (velocity unknown: 0).
   std::vector<TrackedObstacle> next;
@@ -228,7 +261,8 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     tr.bounds = meas[m].bounds;
     tr.first_seen_s = tr.last_seen_s = stamp_s;
     tr.observations = 1;
-    tr.recent.emplace_back(stamp_s, tr.centroid);
+    tr.appeared = appeared[m] != 0;
+    tr.recent.push_back({stamp_s, tr.centroid, tr.voxels.size()});
     next.push_back(std::move(tr));
   }
   std::sort(next.begin(), next.end(),

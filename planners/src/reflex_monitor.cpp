@@ -107,6 +107,10 @@ void ReflexConfig::validate() const {
     throw makeError("ReflexConfig: guard_distance_m must be finite and >= 0, got ",
                     guard_distance_m);
   }
+  if (!finiteNonNegative(new_obstacle_guard_m) || !finiteNonNegative(new_obstacle_window_s)) {
+    throw makeError("ReflexConfig: new_obstacle_guard_m and new_obstacle_window_s must be >= 0, ",
+                    "got ", new_obstacle_guard_m, " and ", new_obstacle_window_s);
+  }
   if (min_observations_for_velocity < 2) {
     throw makeError("ReflexConfig: min_observations_for_velocity must be >= 2, got ",
                     min_observations_for_velocity);
@@ -168,6 +172,12 @@ ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& bod
         away.norm() > 1e-12 ? Eigen::Vector3d(on_axis - cap.radius * away.normalized()) : on_axis;
     if (away.norm() < 1e-9) away = on_axis - ob.centroid;
     if (away.norm() > 1e-12) r.away = away.normalized();
+    if (config_.closing_speed) {
+      // Towards the body: along `away` (obstacle → robot).
+      r.speed_m_s = ob.observations >= config_.min_observations_for_velocity
+                        ? std::max(0.0, ob.velocity.dot(r.away))
+                        : 0.0;
+    }
 
     if (config_.model == RiskModel::kPaper) {
       r.risk = paperRisk(r.speed_m_s, r.distance_m, config_.gamma);
@@ -179,6 +189,13 @@ ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& bod
     }
     if (r.distance_m < config_.guard_distance_m) {
       r.by_guard = !r.reflexive;
+      r.reflexive = true;
+    }
+    const bool unmeasured =
+        !ob.has_velocity || ob.observations < config_.min_observations_for_velocity;
+    if (!r.reflexive && unmeasured && ob.appeared && r.distance_m < config_.new_obstacle_guard_m &&
+        ob.last_seen_s - ob.first_seen_s < config_.new_obstacle_window_s) {
+      r.by_new_obstacle_guard = true;
       r.reflexive = true;
     }
     out.min_distance_m = std::min(out.min_distance_m, r.distance_m);

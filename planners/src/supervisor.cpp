@@ -271,12 +271,18 @@ struct Supervisor::Impl {
   std::unique_ptr<PlanWorker> worker;
 
   ReflexAssessment assessment;
+  // Between a reflex and the first assessment that is not reflexive again: one activation.
+  bool reflex_episode = false;
+  bool reflex_stop = false;  // replanning after a reflex move: brake at reflex_accel_rad_s2
   double last_reflex_us = 0.0;
   std::vector<float> reflex_us;
   std::vector<kernels::CapsuleD> body;
 
   void transition(SupervisorState to, double now, std::string what) {
     if (to == state) return;
+    // A stop out of a reflex move brakes as hard as the reflex moved.
+    reflex_stop = to == SupervisorState::kReplanning &&
+                  (state == SupervisorState::kEscaping || state == SupervisorState::kBackTracking);
     events.push_back({now, state, to, std::move(what)});
     state = to;
     plan_posted = false;
@@ -323,6 +329,24 @@ struct Supervisor::Impl {
       checker_map = map.get();
     }
     return *checker;
+  }
+
+  // The voxels occupied now without the checks' padding, rebuilt when the map changed: the
+  // escape's check. The padded checker would call every step blocked while the arm is still
+  // within the padding of the obstacle it is escaping from.
+  std::unique_ptr<CollisionChecker> exact_checker;
+  const engine::Snapshot* exact_checker_map = nullptr;
+  const CollisionChecker& exactChecker() {
+    if (!exact_checker || exact_checker_map != map.get()) {
+      CollisionCheckerConfig cc = config.planning.collision;
+      cc.occupied_now_obstacles = true;
+      cc.obstacle_min_cost = 2.0f;
+      cc.check_self = false;
+      cc.self_samples = 0;
+      exact_checker = std::make_unique<CollisionChecker>(model, *map, cc);
+      exact_checker_map = map.get();
+    }
+    return *exact_checker;
   }
 
   // Self-collision and the table (an empty map), built on first use: the escape's check.
@@ -417,7 +441,10 @@ struct Supervisor::Impl {
   }
 
   void startReflex(double now, const RobotFeedback& fb) {
-    if (MotionRecord* m = motion()) ++m->reflex_activations;
+    if (!reflex_episode) {
+      if (MotionRecord* m = motion()) ++m->reflex_activations;
+      reflex_episode = true;
+    }
     const std::string why = "reflex: D_risk " + std::to_string(assessment.max_risk) + " at " +
                             std::to_string(assessment.min_distance_m) + " m";
     JointPath back = backtrackPath(executed, config.backtrack_fraction, config.min_backtrack_rad);
@@ -478,6 +505,7 @@ struct Supervisor::Impl {
     assessment = monitor.assess(body, tracker.obstacles(), map->resolution(), robot_speed);
     last_reflex_us = secondsSince(t0) * 1e6;
     reflex_us.push_back(static_cast<float>(last_reflex_us));
+    if (!assessment.reflexive) reflex_episode = false;
     if (MotionRecord* m = motion()) {
       m->min_obstacle_distance_m = std::min(m->min_obstacle_distance_m, assessment.min_distance_m);
     }
@@ -582,6 +610,8 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
       if (atRest(fb)) {
         transition(SupervisorState::kPlanning, now, "at rest");
         out = planStep(now, fb);
+      } else if (reflex_stop) {
+        out = stopCommand(config.reflex_accel_rad_s2);
       }
       break;
     case SupervisorState::kHolding: {
@@ -647,11 +677,29 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
         transition(SupervisorState::kReplanning, now, "escape done");
         break;
       }
-      Eigen::VectorXd qd = escapeVelocity(model, fb.q, escape_link, escape_point_link,
-                                          escape_direction, config.escape_speed_m_s, qd_reflex);
-      // Never escape into the table, the robot itself or other voxels.
-      const Eigen::VectorXd ahead = fb.q + 0.1 * qd;
-      if (currentChecker().check(ahead) != Contact::kNone || !selfChecker().isFree(ahead)) {
+      // Never escape into the table, the robot itself or other voxels: straight away from
+      // the obstacle if that is free for the next 0.05 s of motion, else away and up, else up.
+      const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+      Eigen::VectorXd qd;
+      bool free = false;
+      for (const Eigen::Vector3d& dir :
+           {escape_direction, Eigen::Vector3d((escape_direction + up).normalized()), up}) {
+        qd = escapeVelocity(model, fb.q, escape_link, escape_point_link, dir,
+                            config.escape_speed_m_s, qd_reflex);
+        // Far enough to stop in: braking from the leading joint's speed at the reflex
+        // acceleration, plus a margin for the cycle and the command's ramp.
+        const double horizon_s = maxAbs(qd) / (2.0 * config.reflex_accel_rad_s2) + 0.03;
+        free = true;
+        for (const double f : {0.5, 1.0}) {
+          const Eigen::VectorXd ahead = fb.q + f * horizon_s * qd;
+          if (exactChecker().check(ahead) != Contact::kNone || !selfChecker().isFree(ahead)) {
+            free = false;
+            break;
+          }
+        }
+        if (free) break;
+      }
+      if (!free) {
         transition(SupervisorState::kReplanning, now, "escape blocked");
         break;
       }

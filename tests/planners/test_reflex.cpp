@@ -65,6 +65,8 @@ TEST(ObstacleTracker, AssociatesAndEstimatesVelocity) {
   EXPECT_NEAR(hand->centroid.x(), (9 + 1.5) * kRes, 1e-12);
   EXPECT_NEAR(hand->bounds.max().x(), 12 * kRes, 1e-12);
   const int hand_id = hand->id;
+  const int still_id = still->id;
+  EXPECT_FALSE(hand->appeared);
   // Out-of-order and repeated stamps are ignored.
   EXPECT_FALSE(tr.update({}, kRes, 1.9));
   // The hand leaves: its track survives max_track_age_s, then goes; ids are not reused.
@@ -74,6 +76,31 @@ TEST(ObstacleTracker, AssociatesAndEstimatesVelocity) {
   ASSERT_EQ(tr.obstacles().size(), 1u);
   ASSERT_TRUE(tr.update(blob({0, 0, 4}, 3), kRes, 2.6));
   for (const auto& o : tr.obstacles()) EXPECT_NE(o.id, hand_id);
+  // Tracks of the first update were there from the start; the returning hand appeared.
+  for (const auto& o : tr.obstacles()) EXPECT_EQ(o.appeared, o.id != still_id) << o.id;
+}
+
+TEST(ObstacleTracker, APartSplittingOffAKnownObstacleHasNotAppeared) {
+  ObstacleTracker tr;
+  const auto arm = blob({0, 0, 4}, 3);  // x voxels 0..2
+  ASSERT_TRUE(tr.update(arm, kRes, 1.0));
+  ASSERT_TRUE(tr.update(arm, kRes, 1.1));
+  // Beside it (one voxel gap, 5 cm) and far from it (x from 12: 45 cm away).
+  auto now = arm;
+  const auto part = blob({4, 0, 4}, 2);
+  const auto stranger = blob({12, 0, 4}, 2);
+  now.insert(now.end(), part.begin(), part.end());
+  now.insert(now.end(), stranger.begin(), stranger.end());
+  ASSERT_TRUE(tr.update(now, kRes, 1.2));
+  ASSERT_EQ(tr.obstacles().size(), 3u);
+  for (const auto& o : tr.obstacles()) {
+    const double x = o.centroid.x();
+    if (o.voxels.size() == 27) {
+      EXPECT_FALSE(o.appeared);
+    } else {
+      EXPECT_EQ(o.appeared, x > 0.5) << x;
+    }
+  }
 }
 
 TEST(ObstacleTracker, IgnoresTheSupportSurfaceAndBadConfig) {
@@ -103,6 +130,9 @@ TrackedObstacle obstacleAt(const Eigen::Vector3d& p, const Eigen::Vector3d& v, i
   o.centroid = (Eigen::Vector3d(k.x, k.y, k.z) + Eigen::Vector3d::Constant(0.5)) * kRes;
   o.velocity = v;
   o.observations = observations;
+  o.has_velocity = observations >= 2;
+  o.appeared = true;
+  o.last_seen_s = 0.1 * (observations - 1);  // one update every 0.1 s
   return o;
 }
 
@@ -127,8 +157,87 @@ TEST(ReflexMonitor, PaperRiskFollowsEquationTwo) {
     EXPECT_NEAR(a.obstacles[0].nearest_obstacle_point.x(), 0.30, 1e-6);
     EXPECT_NEAR(a.obstacles[0].nearest_robot_point.x(), 0.05, 1e-6);
   }
-  // A fresh track has no velocity yet: only the guard counts.
-  EXPECT_FALSE(m.assess(body, {obstacleAt({0.31, 0.01, 0.41}, {-5, 0, 0}, 1)}, kRes).reflexive);
+  // A fresh track has no velocity yet: only the guards count. The new-obstacle guard (0.3 m)
+  // catches it 0.25 m away, not 0.35 m away, and not once the track is older than its window.
+  ReflexConfig no_new;
+  no_new.new_obstacle_guard_m = 0.0;
+  const auto fresh = obstacleAt({0.31, 0.01, 0.41}, {-5, 0, 0}, 1);
+  EXPECT_FALSE(ReflexMonitor(no_new).assess(body, {fresh}, kRes).reflexive);
+  const ReflexAssessment a = m.assess(body, {fresh}, kRes);
+  EXPECT_TRUE(a.reflexive);
+  EXPECT_TRUE(a.obstacles[0].by_new_obstacle_guard);
+  EXPECT_FALSE(a.obstacles[0].by_guard);
+  EXPECT_EQ(a.obstacles[0].risk, 0.0);
+  EXPECT_FALSE(m.assess(body, {obstacleAt({0.41, 0.01, 0.41}, {-5, 0, 0}, 1)}, kRes).reflexive);
+  auto from_the_start = fresh;  // there when tracking began: not "appeared"
+  from_the_start.appeared = false;
+  EXPECT_FALSE(m.assess(body, {from_the_start}, kRes).reflexive);
+  auto old_unmeasured = fresh;
+  old_unmeasured.observations = 4;
+  old_unmeasured.last_seen_s = 0.3;  // tracked 0.3 s, its velocity never measured
+  old_unmeasured.velocity.setZero();
+  EXPECT_FALSE(m.assess(body, {old_unmeasured}, kRes).reflexive);
+}
+
+TEST(ReflexMonitor, ClosingSpeedCountsOnlyTheApproach) {
+  const std::vector<CapsuleD> body{{{0.0, 0.025, 0.0}, {0.0, 0.025, 1.0}, 0.05}};
+  ReflexConfig paper;
+  paper.closing_speed = false;
+  const ReflexMonitor closing, magnitude(paper);
+  // 0.25 m from the surface at 1 m/s: approaching, withdrawing, passing by, and obliquely.
+  const struct {
+    Eigen::Vector3d v;
+    double closing;
+  } cases[] = {{{-1, 0, 0}, 1.0}, {{1, 0, 0}, 0.0}, {{0, 1, 0}, 0.0}, {{-0.6, 0.8, 0}, 0.6}};
+  for (const auto& c : cases) {
+    const auto o = obstacleAt({0.31, 0.01, 0.41}, c.v, 5);
+    const ReflexAssessment a = closing.assess(body, {o}, kRes);
+    const ReflexAssessment b = magnitude.assess(body, {o}, kRes);
+    EXPECT_NEAR(a.obstacles[0].speed_m_s, c.closing, 1e-9) << c.v.transpose();
+    EXPECT_NEAR(a.obstacles[0].risk, c.closing * c.closing / (1.5 * 0.25), 1e-9);
+    EXPECT_NEAR(b.obstacles[0].speed_m_s, 1.0, 1e-9);
+    EXPECT_NEAR(b.obstacles[0].risk, 1.0 / (1.5 * 0.25), 1e-9);
+    EXPECT_TRUE(b.reflexive);  // |v| = 1 m/s at 0.25 m trips Eq. 3 whatever the direction
+    EXPECT_EQ(a.reflexive, c.closing > 0.613) << c.v.transpose();
+  }
+}
+
+TEST(ObstacleTracker, FragmentsAndChangingClustersMeasureNoVelocity) {
+  // A 2-voxel fragment jumping 10 cm between updates, and a cluster that grows from 2×2×2
+  // to 2×2×6 in place (more of it came into view): neither has moved.
+  ObstacleTracker tr;
+  for (int step = 0; step < 6; ++step) {
+    std::vector<VoxelKey> now{{(step % 2) * 2, 20, 4}, {(step % 2) * 2 + 1, 20, 4}};
+    const auto b = blob({-20, 0, 2}, 2);
+    now.insert(now.end(), b.begin(), b.end());
+    if (step >= 3) {
+      for (int z = 4; z < 8; ++z) {
+        for (int y = 0; y < 2; ++y) {
+          for (int x = -20; x < -18; ++x) now.push_back({x, y, z});
+        }
+      }
+    }
+    ASSERT_TRUE(tr.update(now, kRes, 1.0 + 0.1 * step));
+  }
+  ASSERT_EQ(tr.obstacles().size(), 2u);
+  for (const auto& o : tr.obstacles()) {
+    EXPECT_EQ(o.observations, 6);
+    EXPECT_EQ(o.velocity.norm(), 0.0) << o.voxels.size() << " voxels";
+  }
+  // With both checks off the same input reads as motion.
+  ObstacleTrackerConfig loose;
+  loose.velocity_min_voxels = 1;
+  loose.velocity_size_ratio = 10.0;
+  ObstacleTracker tl(loose);
+  for (int step = 0; step < 6; ++step) {
+    std::vector<VoxelKey> now{{(step % 2) * 2, 20, 4}, {(step % 2) * 2 + 1, 20, 4}};
+    ASSERT_TRUE(tl.update(now, kRes, 1.0 + 0.1 * step));
+  }
+  ASSERT_EQ(tl.obstacles().size(), 1u);
+  EXPECT_GT(tl.obstacles()[0].velocity.norm(), 0.3);
+  ObstacleTrackerConfig bad;
+  bad.velocity_size_ratio = 0.5;
+  EXPECT_THROW(ObstacleTracker{bad}, Error);
 }
 
 TEST(ReflexMonitor, DistanceGuardCatchesObstaclesAtRest) {

@@ -279,7 +279,11 @@ TEST_F(SupervisorTest, HoldsOnPlannerFailureAndRetries) {
 }
 
 TEST_F(SupervisorTest, ReplansWhenTheRemainingPathBecomesBlocked) {
-  Supervisor sup(model_, config(PlannerKind::kReactive));
+  // The remaining-path check's case: the reflex's rule for obstacles appearing near the arm
+  // (tested in test_reflex and below) is off, so that the box stays the planner's business.
+  SupervisorConfig c = config(PlannerKind::kReactive);
+  c.reflex_monitor.new_obstacle_guard_m = 0.0;
+  Supervisor sup(model_, c);
   sup.setGoal(q_goal_, t_);
   run(sup, 0.3);
   ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
@@ -355,6 +359,45 @@ TEST_F(SupervisorTest, ReflexBackTracksWhenTheStretchIsFree) {
   EXPECT_NE(sup.state(), SupervisorState::kBackTracking);
   EXPECT_EQ(sup.motions()[0].escapes, 0);
   EXPECT_LT(arm_.q(0), q0_at_reflex);
+}
+
+TEST_F(SupervisorTest, AnObstacleAppearingNearTheArmTripsTheReflexOnItsFirstMap) {
+  Supervisor sup(model_, reflexOnly());
+  sup.setGoal(q_goal_, t_);
+  runUntilMoved(sup, 0.6);
+  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+  // A hand-sized blob, still, appears 0.35 m beside the tool: no velocity yet, beyond the
+  // 5 cm guard, but inside the new-obstacle guard.
+  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const MovingBlob blob{tool + 0.35 * outward(tool), Eigen::Vector3d::Zero(), t_};
+  next_map_ = t_;
+  const double appear_s = t_;
+  run(
+      sup, t_ + 0.5, true, [&](double t) { return blob.at(*map_, t); },
+      [&] {
+        return sup.state() == SupervisorState::kBackTracking ||
+               sup.state() == SupervisorState::kEscaping;
+      });
+  EXPECT_TRUE(sup.state() == SupervisorState::kBackTracking ||
+              sup.state() == SupervisorState::kEscaping);
+  EXPECT_LE(t_ - appear_s, 2 * kDt + 1e-9);  // the tick that received the map
+  const ObstacleRisk& w =
+      sup.lastAssessment().obstacles[static_cast<std::size_t>(sup.lastAssessment().worst)];
+  EXPECT_TRUE(w.by_new_obstacle_guard);
+  EXPECT_GT(w.distance_m, 0.05);
+  EXPECT_LT(w.distance_m, 0.3);
+  // Without the rule the same blob waits for its velocity (and, at rest, never trips).
+  reset();
+  SupervisorConfig c = reflexOnly();
+  c.reflex_monitor.new_obstacle_guard_m = 0.0;
+  Supervisor plain(model_, c);
+  plain.setGoal(q_goal_, t_);
+  runUntilMoved(plain, 0.6);
+  const Eigen::Vector3d tool2 = model_.toolPose(arm_.q).translation();
+  const MovingBlob blob2{tool2 + 0.35 * outward(tool2), Eigen::Vector3d::Zero(), t_};
+  run(
+      plain, t_ + 0.2, true, [&](double t) { return blob2.at(*map_, t); }, [] { return false; });
+  EXPECT_EQ(plain.motions()[0].reflex_activations, 0);
 }
 
 TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {

@@ -46,17 +46,23 @@ void checkRange(const char* what, double lo, double hi) {
 
 // The exact distance between the robot's body and the scenario's obstacles (humans, static
 // boxes); the table is not an obstacle here.
+// The exact distance between the robot's body and one human arm.
+double humanSeparation(const HumanArm& arm, const HumanArmState& s,
+                       const std::vector<kernels::CapsuleD>& body) {
+  double best = std::numeric_limits<double>::infinity();
+  const kernels::CapsuleD forearm{s.wrist_base, s.elbow_base, arm.forearm_radius_m};
+  for (const auto& c : body) {
+    best = std::min({best, kernels::capsuleCapsuleDistance(c, forearm),
+                     kernels::capsuleSphereDistance(c, s.hand_centre_base, arm.hand_radius_m)});
+  }
+  return best;
+}
+
 double obstacleSeparation(const Workcell& wc, const std::vector<kernels::CapsuleD>& body) {
   double best = std::numeric_limits<double>::infinity();
   const auto& sc = wc.scenario();
   for (std::size_t i = 0; i < sc.humans.size(); ++i) {
-    const HumanArmState s = wc.humanAt(i, wc.time());
-    const kernels::CapsuleD forearm{s.wrist_base, s.elbow_base, sc.humans[i].forearm_radius_m};
-    for (const auto& c : body) {
-      best = std::min(
-          {best, kernels::capsuleCapsuleDistance(c, forearm),
-           kernels::capsuleSphereDistance(c, s.hand_centre_base, sc.humans[i].hand_radius_m)});
-    }
+    best = std::min(best, humanSeparation(sc.humans[i], wc.humanAt(i, wc.time()), body));
   }
   for (const StaticBox& b : sc.static_boxes) {
     for (const auto& c : body) {
@@ -308,8 +314,8 @@ ExperimentsReport runExperiments(const WorkcellConfig& workcell, const Experimen
 
 void IntrusionConfig::validate() const {
   if (trials < 1) throw makeError("IntrusionConfig: trials must be >= 1, got ", trials);
-  if (!(appear_distance_m > 0.0) || !(hand_speed_m_s > 0.0) || !(approach_m > 0.0) ||
-      !(trial_s > 0.0) || !(appear_after_s_min >= 0.0) ||
+  if (!(appear_distance_m > 0.0) || !(appear_clearance_m >= 0.0) || !(hand_speed_m_s > 0.0) ||
+      !(approach_m > 0.0) || !(trial_s > 0.0) || !(appear_after_s_min >= 0.0) ||
       !(appear_after_s_max >= appear_after_s_min) || !(warmup_s >= 0.0)) {
     throw makeError(
         "IntrusionConfig: distances, speed and times must be positive, and "
@@ -367,14 +373,33 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
       Eigen::Vector3d v = Eigen::Vector3d::Zero();
       if (t >= out.appear_s) {
         if (!placed) {
-          // Where the tool is as the hand appears: the controller's latest state.
-          const Eigen::Vector3d tool =
-              cell.robot().toolPose(toVector(cell.controller().status().q)).translation();
-          const Eigen::Vector3d u(std::cos(elevation) * std::cos(azimuth),
-                                  std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
-          p0 = tool + config.appear_distance_m * u;
-          p0.z() = std::max(p0.z(), 0.08);
-          dir = (tool - p0).normalized();
+          // Where the tool is as the hand appears: the controller's latest state. The trial's
+          // direction is redrawn (from its own generator) while hand or forearm would appear
+          // nearer than appear_clearance_m to any part of the arm: the trial is about the
+          // reflex outrunning a hand, not about a hand that appears touching the arm.
+          const Eigen::VectorXd q = toVector(cell.controller().status().q);
+          const Eigen::Vector3d tool = cell.robot().toolPose(q).translation();
+          const auto body = cell.robot().collisionCapsules(q);
+          std::mt19937_64 redraw(rng());
+          double az = azimuth, el = elevation, best_clearance = -1.0;
+          for (int attempt = 0; attempt < 64; ++attempt) {
+            const Eigen::Vector3d u(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
+                                    std::sin(el));
+            Eigen::Vector3d c = tool + config.appear_distance_m * u;
+            c.z() = std::max(c.z(), 0.08);
+            const Eigen::Vector3d d = (tool - c).normalized();
+            const double clearance =
+                humanSeparation(arm, humanArmFromHand(arm, c, config.hand_speed_m_s * d), body);
+            if (clearance > best_clearance) {
+              best_clearance = clearance;
+              p0 = c;
+              dir = d;
+            }
+            if (clearance >= config.appear_clearance_m) break;
+            az = uniform(redraw, -0.5 * M_PI, 0.5 * M_PI);
+            el = uniform(redraw, -0.3, 0.5);
+          }
+          out.appear_clearance_m = best_clearance;
           placed = true;
         }
         const double travelled =

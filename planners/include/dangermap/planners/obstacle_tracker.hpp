@@ -33,6 +33,19 @@ struct ObstacleTrackerConfig {
   /// of successive updates jitter by centimetres a few milliseconds apart; over 0.1 s that
   /// jitter is a few cm/s instead of metres per second.
   double velocity_baseline_s = 0.1;
+  /// Clusters of fewer voxels get no velocity measurement: a fragment of two or three voxels
+  /// moves its centroid by a whole voxel when one voxel flickers (5 cm in 0.1 s reads as
+  /// 0.5 m/s). Such obstacles are judged by the reflex's distance guard only.
+  std::size_t velocity_min_voxels = 4;
+  /// A velocity measurement needs the two clusters it compares to be of comparable size (the
+  /// larger at most this many times the smaller): when a cluster grows or shrinks because
+  /// part of it came into or out of view (occlusion by the arm, a fragment merging), its
+  /// centroid moves without the obstacle moving.
+  double velocity_size_ratio = 2.0;
+  /// A new cluster within this distance (metres, box to box) of a known obstacle's previous
+  /// extent is a part of it (split off, or out from behind the arm), not an obstacle that
+  /// appeared (`TrackedObstacle::appeared`).
+  double fragment_distance_m = 0.1;
   /// Voxels whose centre is at or below this height (base frame, metres) are not obstacles:
   /// the surface the robot stands on. −inf keeps every voxel.
   double ignore_at_or_below_z_m = -std::numeric_limits<double>::infinity();
@@ -52,8 +65,18 @@ struct TrackedObstacle {
   double first_seen_s = 0.0;   ///< stamp of the first update
   double last_seen_s = 0.0;    ///< stamp of the latest update
   int observations = 0;        ///< updates that saw it
-  /// Recent (stamp, centroid) pairs, oldest first, for the velocity baseline.
-  std::vector<std::pair<double, Eigen::Vector3d>> recent;
+  /// It started after the tracker's first update away from every known obstacle: it
+  /// appeared (came into view), rather than being there when tracking began or splitting
+  /// off a known one (see `ObstacleTrackerConfig::fragment_distance_m`).
+  bool appeared = false;
+  /// One past observation of the track.
+  struct Sample {
+    double stamp_s = 0.0;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    std::size_t voxels = 0;
+  };
+  /// Recent observations, oldest first, for the velocity baseline.
+  std::vector<Sample> recent;
   /// The same voxels grouped by 4×4×4-voxel block, for fast distance queries: block b holds
   /// `block_voxels[block_begin[b] .. block_begin[b + 1])` inside `block_bounds[b]`.
   std::vector<kernels::VoxelKey> block_voxels;

@@ -24,14 +24,28 @@ struct ReflexConfig {
   RiskModel model = RiskModel::kPaper;
   double gamma = 1.5;      ///< Eq. 2's γ (m/s² scale; γ = 2a makes it a braking-distance rule)
   double threshold = 1.0;  ///< Eq. 3's T
+  /// The speed in Eq. 2 (and the ISO model's v_h). true: the obstacle's closing speed, the
+  /// component of its velocity towards the robot's nearest point, max(0, v·n); false: |v|
+  /// as the paper writes it. A braking-distance rule concerns the approach: with |v| a hand
+  /// withdrawing at 1.2 m/s is "reflexive" within 0.96 m of the arm, and in the closed loop
+  /// most reflexes fired on hands moving away or past (see README, experiments).
+  bool closing_speed = true;
   /// Eq. 2 is 0 for an obstacle at rest however close it is; an obstacle (of at least
   /// `guard_min_voxels` voxels) nearer to the body than this is reflexive whatever its speed.
   /// 5 cm is one voxel: the planner keeps a voxel of clearance, so only something that came
   /// to the body on its own trips it.
   double guard_distance_m = 0.05;
-  /// Obstacles tracked for less than this are judged on the guard only (their velocity is
+  /// Obstacles tracked for less than this are judged on the guards only (their velocity is
   /// not yet measured).
   int min_observations_for_velocity = 2;
+  /// A new obstacle — one that appeared (`TrackedObstacle::appeared`) less than
+  /// `new_obstacle_window_s` ago, its velocity not yet measured — nearer to the body than this is
+  /// reflexive: it appeared close to the arm (out of occlusion, from outside every view) and Eq. 2
+  /// cannot judge it for the velocity baseline. 0.3 m is what a hand at ISO 13855's 2.0 m/s covers
+  /// in that baseline (0.1 s) plus the map latency and one camera period (≈ 0.05 s). 0 turns the
+  /// rule off.
+  double new_obstacle_guard_m = 0.3;
+  double new_obstacle_window_s = 0.15;
   // ISO/TS 15066 SSM terms (RiskModel::kIsoSsm), S_p = S_h + S_r + S_s + C + Z_d + Z_r with
   // S_h = v_h·(T_r + T_s) and S_r = v_r·T_r; v_h is the obstacle's tracked speed, floored at
   // `iso_min_human_speed_m_s`.
@@ -49,10 +63,11 @@ struct ReflexConfig {
 struct ObstacleRisk {
   int obstacle_id = 0;
   double distance_m = 0.0;  ///< D_eucl: body surface to the nearest voxel box (≥ 0)
-  double speed_m_s = 0.0;   ///< |v| of the obstacle
+  double speed_m_s = 0.0;   ///< the obstacle's speed as used (closing or |v|, see config)
   double risk = 0.0;        ///< Eq. 2 (kPaper) or S_p / D (kIsoSsm); ≥ threshold is reflexive
   bool reflexive = false;
-  bool by_guard = false;  ///< tripped by the distance guard
+  bool by_guard = false;               ///< tripped by the distance guard
+  bool by_new_obstacle_guard = false;  ///< tripped by the new-obstacle guard
   Eigen::Vector3d nearest_obstacle_point = Eigen::Vector3d::Zero();  ///< on the voxel box
   Eigen::Vector3d nearest_robot_point = Eigen::Vector3d::Zero();     ///< on the body surface
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();                ///< of the obstacle

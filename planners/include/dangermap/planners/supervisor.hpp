@@ -104,8 +104,10 @@ struct SupervisorConfig {
   double min_backtrack_rad = 0.05;     ///< shorter executed stretches escape instead
   double reflex_speed_fraction = 0.5;  ///< of the joint speed limits, reflex moves
   double escape_distance_m = 0.15;     ///< the escape moves the nearest body point this far
-  double escape_speed_m_s = 0.4;       ///< … at this speed
-  double hold_retry_s = 0.5;           ///< after a planner failure, seconds
+  /// … at this speed (the UR5's typical tool speed; the joint speeds stay within
+  /// reflex_speed_fraction of the limits)
+  double escape_speed_m_s = 1.0;
+  double hold_retry_s = 0.5;  ///< after a planner failure, seconds
   /// Plan on a worker thread (real time); false plans inside `tick` (simulated time).
   bool threaded_planning = false;
   /// Throws dangermap::Error naming the bad value.
@@ -148,6 +150,8 @@ struct MotionRecord {
   std::vector<std::pair<double, double>> queries;
   int plan_failures = 0;
   int replans = 0;  ///< because the remaining path became blocked
+  /// Reflex episodes: from the first reflexive assessment to the next one that is not (the
+  /// back-tracks and escapes of one episode are counted below).
   int reflex_activations = 0;
   int backtracks = 0;
   int escapes = 0;

@@ -157,6 +157,9 @@ struct IntrusionConfig {
   int trials = 20;
   std::uint64_t seed = 1;
   double appear_distance_m = 0.25;  ///< from the tool when it appears
+  /// Hand and forearm appear at least this far from every part of the arm (directions that
+  /// would not are redrawn, seeded): at 0.8 m/s the hand covers 0.1 m in 0.125 s.
+  double appear_clearance_m = 0.1;
   double hand_speed_m_s = 0.8;
   double approach_m = 0.2;          ///< how far it comes
   double appear_after_s_min = 0.6;  ///< after the leg starts, seconds
@@ -169,10 +172,11 @@ struct IntrusionConfig {
 
 /// One intrusion trial.
 struct IntrusionTrial {
-  double appear_s = 0.0;         ///< the hand appears (simulated time)
-  double first_frame_s = -1.0;   ///< stamp of the first frame taken after it appeared
-  double first_reflex_s = -1.0;  ///< first reflex command; −1 if none
-  double reaction_s = -1.0;      ///< first_reflex_s − first_frame_s
+  double appear_s = 0.0;            ///< the hand appears (simulated time)
+  double appear_clearance_m = 0.0;  ///< hand and forearm to the arm as it appears
+  double first_frame_s = -1.0;      ///< stamp of the first frame taken after it appeared
+  double first_reflex_s = -1.0;     ///< first reflex command; −1 if none
+  double reaction_s = -1.0;         ///< first_reflex_s − first_frame_s
   std::uint64_t contacts = 0;
   double min_separation_m = 0.0;
 };
