@@ -15,8 +15,9 @@ namespace {
 bool finiteNonNegative(double v) { return std::isfinite(v) && v >= 0.0; }
 
 // Closest points between the segment a–b and the box [lo, hi]: alternating projection
-// converges for two convex sets; 24 rounds are far below a millimetre at voxel scale, and
-// the distance itself comes from the exact kernel.
+// converges for two convex sets; at most 24 rounds (far below a millimetre at voxel scale),
+// fewer once a round no longer moves the box point; the distance itself comes from the
+// exact kernel.
 void closestSegmentBoxPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                              const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
                              Eigen::Vector3d& on_segment, Eigen::Vector3d& on_box) {
@@ -24,7 +25,10 @@ void closestSegmentBoxPoints(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
   for (int it = 0; it < 24; ++it) {
     const double t = kernels::closestSegmentParameter<double>(on_box, a, b);
     on_segment = a + t * (b - a);
-    on_box = on_segment.cwiseMax(lo).cwiseMin(hi);
+    const Eigen::Vector3d next = on_segment.cwiseMax(lo).cwiseMin(hi);
+    const bool settled = (next - on_box).squaredNorm() < 1e-18;
+    on_box = next;
+    if (settled) break;
   }
 }
 
@@ -41,10 +45,17 @@ double segmentAabbDistance(const kernels::CapsuleD& c, const Eigen::AlignedBox3d
 void nearestVoxel(const std::vector<kernels::CapsuleD>& body, const TrackedObstacle& ob, double res,
                   double& best, std::size_t& best_capsule, Eigen::Vector3d& best_centre) {
   const Eigen::Vector3d half = Eigen::Vector3d::Constant(0.5 * res);
+  const double half_diagonal = half.norm();
   const auto scan = [&](const kernels::VoxelKey* begin, const kernels::VoxelKey* end,
                         std::size_t c) {
     for (const kernels::VoxelKey* k = begin; k != end; ++k) {
       const Eigen::Vector3d centre = Eigen::Vector3d(k->x, k->y, k->z) * res + half;
+      // The distance to the centre less the half diagonal bounds the box's from below.
+      if (kernels::pointSegmentDistance<double>(centre, body[c].a, body[c].b) - half_diagonal -
+              body[c].radius >=
+          best) {
+        continue;
+      }
       const double d =
           kernels::segmentBoxDistance<double>(body[c].a - centre, body[c].b - centre, half) -
           body[c].radius;
