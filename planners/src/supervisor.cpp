@@ -246,8 +246,6 @@ struct Supervisor::Impl {
   std::shared_ptr<const engine::Snapshot> pending_map;
   std::shared_ptr<const engine::Snapshot> map;
   bool map_changed = false;
-  std::unique_ptr<CollisionChecker> checker;  // occupied now, padded, of `checker_map`
-  const engine::Snapshot* checker_map = nullptr;
   double last_check_s = -1e9;
   double check_clearance_m = 0.0;  // of the remaining-path and back-track checks
 
@@ -311,43 +309,33 @@ struct Supervisor::Impl {
     return c;
   }
 
-  // The hard-obstacle checker of the newest map (occupied now, padded), rebuilt when the map
-  // changed.
-  const CollisionChecker& currentChecker() {
-    if (!checker || checker_map != map.get() ||
-        checker->config().map_clearance_m !=
-            config.planning.collision.map_clearance_m + check_clearance_m) {
+  // A checker of the newest map's voxels occupied now (and the table) with `clearance_m`
+  // beyond the planning config's: the planner checked its paths against the robot itself;
+  // these checks are about new obstacles, and the checkers are rebuilt for every new map.
+  struct MapChecker {
+    std::unique_ptr<CollisionChecker> checker;
+    const engine::Snapshot* map = nullptr;
+  };
+  const CollisionChecker& mapChecker(MapChecker& slot, double clearance_m) {
+    if (!slot.checker || slot.map != map.get()) {
       CollisionCheckerConfig cc = config.planning.collision;
-      cc.map_clearance_m += check_clearance_m;
-      cc.occupied_now_obstacles = true;
-      cc.obstacle_min_cost = 2.0f;
-      // The planner checked its path against the robot itself; these checks are about new
-      // obstacles (and the table), and the checker is rebuilt for every new map.
-      cc.check_self = false;
-      cc.self_samples = 0;
-      checker = std::make_unique<CollisionChecker>(model, *map, cc);
-      checker_map = map.get();
-    }
-    return *checker;
-  }
-
-  // The voxels occupied now without the checks' padding, rebuilt when the map changed: the
-  // escape's check. The padded checker would call every step blocked while the arm is still
-  // within the padding of the obstacle it is escaping from.
-  std::unique_ptr<CollisionChecker> exact_checker;
-  const engine::Snapshot* exact_checker_map = nullptr;
-  const CollisionChecker& exactChecker() {
-    if (!exact_checker || exact_checker_map != map.get()) {
-      CollisionCheckerConfig cc = config.planning.collision;
+      cc.map_clearance_m += clearance_m;
       cc.occupied_now_obstacles = true;
       cc.obstacle_min_cost = 2.0f;
       cc.check_self = false;
       cc.self_samples = 0;
-      exact_checker = std::make_unique<CollisionChecker>(model, *map, cc);
-      exact_checker_map = map.get();
+      slot.checker = std::make_unique<CollisionChecker>(model, *map, cc);
+      slot.map = map.get();
     }
-    return *exact_checker;
+    return *slot.checker;
   }
+  // The remaining-path and back-track checks: padded by check_clearance_m.
+  MapChecker padded_checker;
+  const CollisionChecker& currentChecker() { return mapChecker(padded_checker, check_clearance_m); }
+  // The escape's check, unpadded: the padded checker would call every step blocked while the
+  // arm is still within the padding of the obstacle it is escaping from.
+  MapChecker exact_checker;
+  const CollisionChecker& exactChecker() { return mapChecker(exact_checker, 0.0); }
 
   // Self-collision and the table (an empty map), built on first use: the escape's check.
   std::unique_ptr<engine::DangerMap> empty_map;

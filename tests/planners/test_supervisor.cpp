@@ -109,6 +109,13 @@ class SupervisorTest : public ::testing::Test {
         sup, 20.0, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
         [&] { return arm_.q(0) - q_start_(0) >= rad; });
   }
+  // Sets the goal and runs until the base joint turned 0.6 rad; returns the tool's position.
+  Eigen::Vector3d startMoving(Supervisor& sup) {
+    sup.setGoal(q_goal_, t_);
+    runUntilMoved(sup, 0.6);
+    EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
+    return model_.toolPose(arm_.q).translation();
+  }
   void runToIdle(Supervisor& sup, double t_end) {
     run(
         sup, t_end, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
@@ -337,11 +344,8 @@ SupervisorConfig reflexOnly() {
 
 TEST_F(SupervisorTest, ReflexBackTracksWhenTheStretchIsFree) {
   Supervisor sup(model_, reflexOnly());
-  sup.setGoal(q_goal_, t_);
-  runUntilMoved(sup, 0.6);
-  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
   // Something fast comes at the tool from outside the arm's reach, where it has not been.
-  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d tool = startMoving(sup);
   const Eigen::Vector3d out = outward(tool);
   MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
   const auto blobKeys = [&](double t) { return blob.at(*map_, t); };
@@ -363,12 +367,9 @@ TEST_F(SupervisorTest, ReflexBackTracksWhenTheStretchIsFree) {
 
 TEST_F(SupervisorTest, AnObstacleAppearingNearTheArmTripsTheReflexOnItsFirstMap) {
   Supervisor sup(model_, reflexOnly());
-  sup.setGoal(q_goal_, t_);
-  runUntilMoved(sup, 0.6);
-  ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
   // A hand-sized blob, still, appears 0.35 m beside the tool: no velocity yet, beyond the
   // 5 cm guard, but inside the new-obstacle guard.
-  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d tool = startMoving(sup);
   const MovingBlob blob{tool + 0.35 * outward(tool), Eigen::Vector3d::Zero(), t_};
   next_map_ = t_;
   const double appear_s = t_;
@@ -391,9 +392,7 @@ TEST_F(SupervisorTest, AnObstacleAppearingNearTheArmTripsTheReflexOnItsFirstMap)
   SupervisorConfig c = reflexOnly();
   c.reflex_monitor.new_obstacle_guard_m = 0.0;
   Supervisor plain(model_, c);
-  plain.setGoal(q_goal_, t_);
-  runUntilMoved(plain, 0.6);
-  const Eigen::Vector3d tool2 = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d tool2 = startMoving(plain);
   const MovingBlob blob2{tool2 + 0.35 * outward(tool2), Eigen::Vector3d::Zero(), t_};
   run(
       plain, t_ + 0.2, true, [&](double t) { return blob2.at(*map_, t); }, [] { return false; });
