@@ -4,9 +4,11 @@
 // acceleration-limited), the map a synthetic DangerMap published every camera period.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <memory>
 #include <random>
+#include <thread>
 #include <tuple>
 
 #include "dangermap/engine/danger_map.hpp"
@@ -427,6 +429,34 @@ TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
   const double before = sup.lastAssessment().min_distance_m;
   run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() != SupervisorState::kEscaping; });
   EXPECT_GT(sup.lastAssessment().min_distance_m, before + 0.05);
+}
+
+TEST_F(SupervisorTest, ThreadedPlanningHoldsTheArmUntilThePathArrivesThenReachesTheGoal) {
+  SupervisorConfig c = config();
+  c.threaded_planning = true;
+  Supervisor sup(model_, c);
+  sup.setGoal(q_goal_, t_);
+  // The control loop keeps ticking (1 ms of wall time per 2 ms cycle) while the worker plans:
+  // every command before the first path is a stop, and the arm does not move.
+  int ticks_waiting = 0;
+  run(
+      sup, 30.0, true, [](double) { return std::vector<kernels::VoxelKey>{}; },
+      [&] {
+        if (sup.state() == SupervisorState::kExecuting || sup.state() == SupervisorState::kIdle) {
+          return true;
+        }
+        ++ticks_waiting;
+        EXPECT_TRUE(last_.stop);
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        return false;
+      });
+  EXPECT_GT(ticks_waiting, 0);
+  EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
+  EXPECT_LT((arm_.q - q_start_).norm(), 1e-9);
+  runToIdle(sup, t_ + 30.0);
+  ASSERT_EQ(sup.motions().size(), 1u);
+  EXPECT_TRUE(sup.motions()[0].reached);
+  EXPECT_LT((arm_.q - q_goal_).cwiseAbs().maxCoeff(), 0.02);
 }
 
 TEST_F(SupervisorTest, TheSameSeedGivesTheSameRun) {
