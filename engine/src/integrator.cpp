@@ -138,8 +138,8 @@ struct Integrator::Scratch {
   std::vector<std::uint32_t> far_stamp;
   std::vector<VoxelKey> pass_voxels;
   std::vector<std::uint32_t> slot_of_point;
-  std::vector<std::uint8_t> cell_mark;  // per workspace cell (+ slab dummies); zero between frames
-  std::vector<std::vector<std::uint32_t>> slab_cells;  // uniqueCellsAscending, per slab
+  std::vector<std::uint8_t> cell_mark;  // per workspace cell (+ chunk dummies); zero between frames
+  std::vector<std::vector<std::uint32_t>> slab_cells;  // uniqueCellsAscending, per cell range
   std::vector<kernels::Capsule> body;  // the robot at this frame's stamp (self-filter)
   std::unique_ptr<kernels::CapsuleScene> body_scene;  // SelfFilterMode::kRayMask
   std::vector<std::uint8_t> body_mask;                // per input point: the robot's
@@ -211,36 +211,39 @@ inline std::uint64_t packKey(const VoxelKey& k) {
 }  // namespace
 
 // The unique cells of lin[0, n) (kNoCell skipped), in ascending order, into s.unique_cells;
-// their occ_stamp entries set to gen; returns the count. The cube is split into slabs, one
-// task each: a task marks the cells of its own slab (every point is read, only the slab's
-// marks are written, so no two tasks write the same byte) and then collects its marks in
-// order. The result is the sorted set whatever the number of slabs or threads. Branch-free
-// marking: points outside the slab write a byte of their own (the slab's dummy).
+// their occ_stamp entries set to gen; returns the count. Two passes, each in many more tasks
+// than threads (a thread the system holds back delays only its own small task): first chunks
+// of points mark their cells (a relaxed byte store of 1: chunks may mark the same cell, and
+// every store writes the same value), then ranges of cells collect their marks in order and
+// clear them. The marks are the set of cells whatever the chunking, and ranges joined in order
+// are ascending, so the result does not depend on the number of tasks or threads.
+// Branch-free marking: a cropped point (kNoCell) marks a byte of its chunk's own (a dummy).
 std::size_t uniqueCellsAscending(Integrator::Scratch& s, std::size_t cell_count, std::size_t n,
                                  std::uint32_t gen) {
-  constexpr std::size_t kDummyStride = 64;  // one cache line per slab's dummy byte
+  constexpr std::size_t kDummyStride = 64;    // one cache line per chunk's dummy byte
+  constexpr std::size_t kChunkPoints = 4096;  // points marked per task
+  constexpr std::size_t kRangeCells = 8192;   // cells collected per task (a multiple of 64)
   const std::size_t padded = (cell_count + 7) & ~std::size_t{7};
-  const int threads = std::max(1, tbb::this_task_arena::max_concurrency());
-  // One slab per thread (every task reads all points, so more slabs only add reads), of at
-  // least 32768 cells, a multiple of 64 each (whole words, whole cache lines).
-  const std::size_t slabs = std::min<std::size_t>(static_cast<std::size_t>(threads),
-                                                  std::max<std::size_t>(1, padded / 32768));
-  const std::size_t slab_len = ((padded + slabs - 1) / slabs + 63) & ~std::size_t{63};
-  const std::size_t mark_size = padded + (slabs + 1) * kDummyStride;
-  if (s.cell_mark.size() < mark_size) s.cell_mark.assign(mark_size, 0);  // all zero between frames
-  if (s.slab_cells.size() < slabs) s.slab_cells.resize(slabs);
+  const std::size_t chunks = std::max<std::size_t>(1, (n + kChunkPoints - 1) / kChunkPoints);
+  const std::size_t ranges = std::max<std::size_t>(1, (padded + kRangeCells - 1) / kRangeCells);
+  const std::size_t mark_size = padded + (chunks + 1) * kDummyStride;
+  if (s.cell_mark.size() < mark_size) s.cell_mark.resize(mark_size, 0);  // zero between frames
+  if (s.slab_cells.size() < ranges) s.slab_cells.resize(ranges);
   std::uint8_t* mark = s.cell_mark.data();
   const std::uint32_t* lin = s.slot_of_point.data();
   std::uint32_t* occ = s.occ_stamp.data();
-  auto slabTask = [&](std::size_t p) {
-    const std::size_t b = std::min(padded, p * slab_len), e = std::min(padded, b + slab_len);
-    const auto b32 = static_cast<std::uint32_t>(b);
-    const auto len = static_cast<std::uint32_t>(e - b);
-    const auto dummy = static_cast<std::uint32_t>(padded + (p + 1) * kDummyStride);
-    for (std::size_t i = 0; i < n; ++i) {
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t q) {
+    const std::size_t b = q * kChunkPoints, e = std::min(n, b + kChunkPoints);
+    const auto dummy = static_cast<std::uint32_t>(padded + (q + 1) * kDummyStride);
+    const auto cells = static_cast<std::uint32_t>(padded);
+    for (std::size_t i = b; i < e; ++i) {
       const std::uint32_t c = lin[i];
-      mark[c - b32 < len ? c : dummy] = 1;  // kNoCell - b wraps past len
+      __atomic_store_n(mark + (c < cells ? c : dummy), std::uint8_t{1}, __ATOMIC_RELAXED);
     }
+  });
+  std::memset(mark + padded, 0, (chunks + 1) * kDummyStride);  // the dummies, for the next frame
+  tbb::parallel_for(std::size_t{0}, ranges, [&](std::size_t p) {
+    const std::size_t b = p * kRangeCells, e = std::min(padded, b + kRangeCells);
     std::vector<std::uint32_t>& out = s.slab_cells[p];
     out.clear();
     for (std::size_t w = b; w < e; w += 8) {
@@ -255,14 +258,9 @@ std::size_t uniqueCellsAscending(Integrator::Scratch& s, std::size_t cell_count,
         occ[c] = gen;
       }
     }
-  };
-  if (slabs == 1) {
-    slabTask(0);
-  } else {
-    tbb::parallel_for(std::size_t{0}, slabs, slabTask);
-  }
+  });
   std::size_t nu = 0;
-  for (std::size_t p = 0; p < slabs; ++p) {
+  for (std::size_t p = 0; p < ranges; ++p) {
     std::copy(s.slab_cells[p].begin(), s.slab_cells[p].end(), s.unique_cells.begin() + nu);
     nu += s.slab_cells[p].size();
   }
