@@ -10,7 +10,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <limits>
 #include <unordered_set>
 
 #include "dangermap/error.hpp"
@@ -35,6 +34,27 @@ double msSince(Clock::time_point t0) {
 }
 
 constexpr std::uint32_t kNoPixel = 0xFFFFFFFFu;
+
+// Segment o → e against the box [lo, hi]: true when they share more than a point.
+inline bool segmentCrossesBox(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
+                              const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  float t0 = 0.0f, t1 = 1.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float d = e[a] - o[a];
+    if (d == 0.0f) {
+      if (o[a] < lo[a] || o[a] >= hi[a]) return false;
+      continue;
+    }
+    const float inv = 1.0f / d;
+    float ta = (lo[a] - o[a]) * inv;
+    float tb = (hi[a] - o[a]) * inv;
+    if (ta > tb) std::swap(ta, tb);
+    t0 = std::max(t0, ta);
+    t1 = std::min(t1, tb);
+    if (t0 >= t1) return false;
+  }
+  return true;
+}
 
 // Fraction of the segment o → e at which it enters the box [lo, hi] (0 when o is inside),
 // shortened by a hair so that an open-interval query does not touch the box.
@@ -106,7 +126,6 @@ struct Integrator::Scratch {
   std::vector<std::uint32_t> px_index;  // projective: the pixel's ray end in `all`
   std::vector<float> tile_depth;        // projective: deepest ray end per 4×4 pixel tile
   std::vector<float> coarse_depth;      // projective: deepest ray end per 16×16 pixels
-  std::vector<float> ray_inv_x, ray_inv_y, ray_inv_z;  // projective: 1 / (end - origin), NaN for 0
   // Fused voxelisation (downsample at the map resolution, centroid outlier test).
   std::vector<std::uint32_t> slot;          // per workspace cell: index into voxels
   std::vector<std::uint32_t> unique_cells;  // workspace cells of the frame, first-seen order
@@ -986,21 +1005,6 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                           pixel_rays += rays_here;
                         });
       st.rays = pixel_rays.load();
-      // The reciprocal of every ray's direction, once per frame rather than once per box the
-      // ray is tested against (NaN marks a zero component, which the slab test treats apart).
-      s.ray_inv_x.resize(s.all.size());
-      s.ray_inv_y.resize(s.all.size());
-      s.ray_inv_z.resize(s.all.size());
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.all.size(), 8192),
-                        [&](const tbb::blocked_range<std::size_t>& r) {
-                          const float nan = std::numeric_limits<float>::quiet_NaN();
-                          auto inverse = [nan](float d) { return d == 0.0f ? nan : 1.0f / d; };
-                          for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                            s.ray_inv_x[i] = inverse(s.all.x[i] - origin.x());
-                            s.ray_inv_y[i] = inverse(s.all.y[i] - origin.y());
-                            s.ray_inv_z[i] = inverse(s.all.z[i] - origin.z());
-                          }
-                        });
       // Deepest ray end per 4×4 tile of pixels.
       constexpr int kTileShift = 2;
       const int tiles_w = (f.camera.width + (1 << kTileShift) - 1) >> kTileShift;
@@ -1082,36 +1086,13 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         const float zcut = zmin - 1e-3f;
         // A ray that ends before the box's nearest depth cannot cross it: whole tiles
         // are skipped on their deepest ray, then pixels on their own depth.
-        // The slab test of the segment origin → ray end against [lo, hi), with the box
-        // relative to the origin taken once per box and the rays' reciprocals once per frame.
-        float rel_lo[3], rel_hi[3];
-        bool origin_in[3];
-        for (int a = 0; a < 3; ++a) {
-          rel_lo[a] = lo[a] - origin[a];
-          rel_hi[a] = hi[a] - origin[a];
-          origin_in[a] = !(origin[a] < lo[a] || origin[a] >= hi[a]);
-        }
-        const float* inv_dir[3] = {s.ray_inv_x.data(), s.ray_inv_y.data(), s.ray_inv_z.data()};
         // Whether the ray of pixel p crosses the box (and does not end in it).
         auto crosses = [&](std::size_t p) {
           if (!(s.px_depth[p] >= zcut)) return false;
           const std::uint32_t ray = s.px_index[p];
-          float t0 = 0.0f, t1 = 1.0f;
-          for (int a = 0; a < 3; ++a) {
-            const float inv = inv_dir[a][ray];
-            if (inv != inv) {  // zero direction component
-              if (!origin_in[a]) return false;
-              continue;
-            }
-            float ta = rel_lo[a] * inv;
-            float tb = rel_hi[a] * inv;
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta);
-            t1 = std::min(t1, tb);
-            if (t0 >= t1) return false;
-          }
           const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-          return !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
+          return segmentCrossesBox(origin, e, lo, hi) &&
+                 !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
         };
         // Most boxes that are seen free are crossed by the ray through their centre's
         // pixel; try it before projecting the corners and scanning the footprint (any
