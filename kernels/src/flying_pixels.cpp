@@ -2,33 +2,55 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "cpu_features.hpp"
 
 namespace dangermap::kernels {
 namespace {
 
-// One row's interior pixels, branch-free so that it vectorises. No finiteness test is needed:
+// One row's interior pixels, branch-free so that it vectorises. A pixel is flying when some
+// neighbour in its 3×3 window is nearer than d − jump and some farther than d + jump, that is
+// when the window's least depth is below d − jump and its greatest above d + jump. The
+// window's extremes come from per-column extremes of the three rows (taken once per column,
+// not once per window that contains it), with NaN neighbours left out: as in a comparison,
+// where NaN is never nearer nor farther. No finiteness test is needed for the pixel itself:
 // for a NaN or infinite depth d both d − jump and d + jump are NaN or infinite in the
 // direction that makes every comparison false, so such a pixel is never marked.
 inline __attribute__((always_inline)) std::size_t flyingRow(const float* above, const float* row,
                                                             const float* below, int width,
                                                             float min_jump_m, float relative_jump,
                                                             std::uint8_t* mask) noexcept {
+  constexpr int kBlock = 256;  // pixels per block of column extremes (on the stack)
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  float col_min[kBlock + 2], col_max[kBlock + 2];
   std::size_t marked = 0;
-  for (int u = 1; u + 1 < width; ++u) {
-    const float d = row[u];
-    const float r = relative_jump * d;
-    const float jump = min_jump_m < r ? r : min_jump_m;  // std::max(min_jump_m, r)
-    const float lo = d - jump, hi = d + jump;
-    bool nearer = false, farther = false;
-    for (int du = -1; du <= 1; ++du) {
-      nearer |= (above[u + du] < lo) | (row[u + du] < lo) | (below[u + du] < lo);
-      farther |= (above[u + du] > hi) | (row[u + du] > hi) | (below[u + du] > hi);
+  for (int b = 1; b + 1 < width; b += kBlock) {
+    const int e = std::min(width - 1, b + kBlock);  // pixels [b, e), columns [b − 1, e]
+    for (int u = b - 1; u <= e; ++u) {
+      const float za = above[u], zr = row[u], zb = below[u];
+      // NaN is left out: +inf for the least depth, −inf for the greatest.
+      const float la = za == za ? za : kInf, lr = zr == zr ? zr : kInf, lb = zb == zb ? zb : kInf;
+      const float ga = za == za ? za : -kInf, gr = zr == zr ? zr : -kInf,
+                  gb = zb == zb ? zb : -kInf;
+      const float l = la < lr ? la : lr, g = ga > gr ? ga : gr;
+      col_min[u - b + 1] = l < lb ? l : lb;
+      col_max[u - b + 1] = g > gb ? g : gb;
     }
-    const std::uint8_t m = nearer & farther;
-    mask[u] = m;
-    marked += m;
+    for (int u = b; u < e; ++u) {
+      const int j = u - b + 1;
+      const float d = row[u];
+      const float r = relative_jump * d;
+      const float jump = min_jump_m < r ? r : min_jump_m;  // std::max(min_jump_m, r)
+      const float lo = d - jump, hi = d + jump;
+      const float l = col_min[j - 1] < col_min[j] ? col_min[j - 1] : col_min[j];
+      const float g = col_max[j - 1] > col_max[j] ? col_max[j - 1] : col_max[j];
+      const float least = l < col_min[j + 1] ? l : col_min[j + 1];
+      const float greatest = g > col_max[j + 1] ? g : col_max[j + 1];
+      const std::uint8_t m = (least < lo) & (greatest > hi);
+      mask[u] = m;
+      marked += m;
+    }
   }
   return marked;
 }

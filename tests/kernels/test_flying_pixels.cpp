@@ -65,14 +65,23 @@ TEST(FlyingPixels, SlopesAndThinObjectsStay) {
 
 TEST(FlyingPixels, FastKernelEqualsScalarReference) {
   // Random depths with steps, NaN, ±inf and exact ties at the jump, on sizes that exercise
-  // the vector loop's remainders and images too small to have an interior.
+  // the vector loop's remainders, rows longer than a block of column extremes (256) and images
+  // too small to have an interior.
   std::mt19937 rng(41);
   std::uniform_real_distribution<float> depth(0.3f, 4.5f);
   std::uniform_int_distribution<int> kind(0, 19);
   const float inf = std::numeric_limits<float>::infinity();
   std::size_t total_marked = 0;
-  for (const auto& [w, h] : std::vector<std::pair<int, int>>{
-           {1, 1}, {2, 5}, {3, 3}, {5, 2}, {17, 9}, {33, 4}, {64, 48}, {512, 424}}) {
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{1, 1},
+                                                             {2, 5},
+                                                             {3, 3},
+                                                             {5, 2},
+                                                             {17, 9},
+                                                             {33, 4},
+                                                             {64, 48},
+                                                             {258, 5},
+                                                             {259, 4},
+                                                             {512, 424}}) {
     for (int rep = 0; rep < 3; ++rep) {
       std::vector<float> z(static_cast<std::size_t>(w) * h);
       float level = depth(rng);
