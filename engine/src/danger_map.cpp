@@ -127,7 +127,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   // block (below); otherwise it runs here. Both give the same map: every block sees
   // the same operations in the same order.
   const int threads = tbb::this_task_arena::max_concurrency();
-  if (threads > 1 && !track_changes_ && u.occupied.size() + u.observed_free.size() >= 1024) {
+  if (threads > 1 && !track_changes_ &&
+      u.occupied.size() + u.observed_free.size() >= kParallelApplyKeys) {
     // More tasks than threads, so that a thread the system holds back does not hold up the
     // others (they take its tasks).
     const auto tasks = static_cast<std::size_t>(threads) * 4;

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <random>
+#include <tuple>
 
 #include "dangermap/engine/danger_map.hpp"
 #include "dangermap/error.hpp"
@@ -154,6 +156,46 @@ TEST(DangerMapDecay, OccupiedNowFollowsEachCamerasLatestFrame) {
   map.apply(update(0.4, {}, {}, 0));
   EXPECT_FALSE(map.isOccupiedNow(b));
   EXPECT_TRUE(map.isOccupiedNow(b, 0.1));
+}
+
+// An update of at least kParallelApplyKeys keys is split over the arena's threads by block:
+// the same costs, stamps and occupied-now layer as on one thread, voxel for voxel.
+TEST(DangerMapDecay, ALargeUpdateSplitOverThreadsGivesTheSameMap) {
+  std::vector<VoxelKey> slab, half;
+  for (int x = 0; x < 64; ++x) {
+    for (int y = 0; y < 64; ++y) {
+      for (int z = 0; z < 20; ++z) {
+        slab.push_back({x - 32, y - 32, z});
+        if ((x + y + z) % 2 == 0) half.push_back({x - 32, y - 32, z});
+      }
+    }
+  }
+  ASSERT_GE(slab.size(), DangerMap::kParallelApplyKeys);
+  using Voxel = std::tuple<int, int, int, float, double, bool>;
+  auto run = [&](int threads) {
+    DangerMap map(MapConfig{});
+    map.setWorkspace({-2.0, -2.0, -0.5}, {2.0, 2.0, 1.5});
+    std::vector<engine::ApplyStats> stats;
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      stats.push_back(map.apply(update(0.0, slab, {})));
+      stats.push_back(map.apply(update(0.5, half, slab)));  // half stays occupied, half decays
+      stats.push_back(map.apply(update(1.0, {}, slab)));    // all seen free
+    });
+    std::vector<Voxel> m;
+    map.forEachCosted([&](const VoxelKey& k, float cost) {
+      m.emplace_back(k.x, k.y, k.z, cost, map.lastUpdate(k), map.isOccupiedNow(k));
+    });
+    std::vector<std::size_t> counts;
+    for (const auto& st : stats) counts.insert(counts.end(), {st.reset, st.decayed, st.removed});
+    return std::make_pair(m, counts);
+  };
+  const auto one = run(1);
+  const auto two = run(2);
+  ASSERT_EQ(one.first.size(), slab.size());
+  EXPECT_EQ(one.first, two.first);
+  EXPECT_EQ(one.second, two.second);
+  EXPECT_EQ(one.second[4], slab.size() - half.size());  // the second update decayed the rest
 }
 
 TEST(DangerMapDecay, SetCostValidates) {

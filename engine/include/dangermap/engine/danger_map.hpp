@@ -103,6 +103,13 @@ class DangerMap : public MapReader {
   /// occupied-now layer of the frame's camera. Not thread-safe (single writer).
   ApplyStats apply(const FrameUpdate& update);
 
+  /// Updates with at least this many occupied and observed-free keys together are split
+  /// over the calling arena's threads by block (the same map as one thread). Below it the
+  /// update runs on the calling thread: on the 2-core machine a Kinect V2 frame's update
+  /// (about 10,000 keys, 0.13 ms) took 3.3× longer split over two threads, because the blocks
+  /// it copies on write and then changes cross between the cores' caches.
+  static constexpr std::size_t kParallelApplyKeys = std::size_t{1} << 16;
+
   /// Sets a voxel's cost directly (tests, tools, loading a saved map); 0 removes it.
   void setCost(const VoxelKey& k, float cost, double stamp_s);
 
