@@ -58,13 +58,15 @@ void BM_IntegrateKinectV2Default(benchmark::State& state) {
 }
 BENCHMARK(BM_IntegrateKinectV2Default)->Unit(benchmark::kMillisecond);
 
-// The frames and settings of compare_mapping's discretized run: one Kinect V2 of the rig with
-// the pixels beyond 1.5 m set to NaN, no downsampling or outlier removal, one ray per endpoint
-// voxel, auto backend, one thread. For profiling the path the comparison measures.
+// The frames and settings of compare_mapping's discretized run: the Kinect V2 frames of the
+// rig's first 4 s with the pixels beyond 1.5 m set to NaN, no downsampling or outlier removal,
+// one ray per endpoint voxel, auto backend. As in compare_mapping, the map starts empty and
+// takes the 61 frames in order; then it starts again (the rebuild is not timed), so that a
+// long run profiles the same maps as the comparison does.
 void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
   auto rig = hw::sim::SimulatedRig::paper(1);
   std::vector<kernels::Frame> frames;
-  rig.framesUntil(1.0, frames);
+  rig.framesUntil(4.0, frames);
   std::vector<kernels::Frame> kv2;
   for (const auto& f : frames) {
     if (f.camera_id != 0) continue;
@@ -83,15 +85,17 @@ void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
   cfg.preprocess.outlier_stage = engine::OutlierStage::kOff;
   cfg.preprocess.cropped_points_clear_space = false;
   cfg.preprocess.flying_pixel_filter = false;  // as compare_mapping: both sides get every point
-  engine::Integrator integ(cfg);
-  double stamp = 0.0;
+  auto integ = std::make_unique<engine::Integrator>(cfg);
   std::size_t i = 0;
   double pre_ms = 0.0, free_ms = 0.0, apply_ms = 0.0;
   for (auto _ : state) {
-    kernels::Frame& f = kv2[i++ % kv2.size()];  // restamped in place: no copy in the loop
-    stamp += 1.0 / 15.0;
-    f.stamp_s = stamp;
-    const auto st = integ.integrate(f);
+    if (i == kv2.size()) {
+      state.PauseTiming();
+      integ = std::make_unique<engine::Integrator>(cfg);
+      i = 0;
+      state.ResumeTiming();
+    }
+    const auto st = integ->integrate(kv2[i++]);
     pre_ms += st.preprocess_ms;
     free_ms += st.freespace_ms;
     apply_ms += st.apply_ms;
@@ -103,12 +107,12 @@ void BM_IntegrateKinectV2Comparison(benchmark::State& state) {
 }
 // Argument: threads.
 BENCHMARK(BM_IntegrateKinectV2Comparison)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
-// A fixed number of frames, so that instruction counts (valgrind --tool=callgrind) compare
-// between builds: the map, and with it the work per frame, grows over the first frames.
+// One pass over the frames, so that instruction counts (valgrind --tool=callgrind) compare
+// between builds.
 BENCHMARK(BM_IntegrateKinectV2Comparison)
-    ->Name("BM_IntegrateKinectV2Comparison/60frames")
+    ->Name("BM_IntegrateKinectV2Comparison/61frames")
     ->Arg(1)
-    ->Iterations(60)
+    ->Iterations(61)
     ->Unit(benchmark::kMillisecond);
 
 // The whole rig of compare_mapping's sustained-load run: every camera's frames in stamp order

@@ -226,8 +226,13 @@ int main(int argc, char** argv) {
               << t.preprocess_ms << ", free " << t.freespace_ms << ", apply " << t.apply_ms
               << "]\n";
   }
-  std::cout << "  dangermap discretized/auto 2 threads        " << disc2.median_ms << "\n";
-  std::cout << "  dangermap exact/auto       2 threads        " << exact2.median_ms << "\n";
+  for (const auto& [name, t] : {std::pair<const char*, const Timing&>{"discretized/auto", disc2},
+                                std::pair<const char*, const Timing&>{"exact/auto", exact2}}) {
+    std::cout << "  dangermap " << std::left << std::setw(24) << name << " 2 threads " << std::right
+              << t.median_ms << " (" << t.p90_ms << ")  backend " << t.backend << "  [pre "
+              << t.preprocess_ms << ", free " << t.freespace_ms << ", apply " << t.apply_ms
+              << "]\n";
+  }
   const double speedup_disc = oct_disc.median_ms / disc1.median_ms;
   // The same free-space semantics as OctoMap's discretize=true (one ray per endpoint voxel):
   // the faster of the DDA and Embree backends.
@@ -302,6 +307,7 @@ int main(int argc, char** argv) {
   std::size_t raw_points = 0;
   std::map<int, std::vector<double>> per_camera_ms, per_camera_pre, per_camera_free;
   const auto t_rig = Clock::now();
+  const double cpu_rig0 = perf::processCpuMs();
   for (const auto& f : all) {
     const auto t0 = Clock::now();
     const auto st = integ.integrate(f);
@@ -311,13 +317,17 @@ int main(int argc, char** argv) {
     raw_points += f.points.size();
   }
   const double rig_ms = perf::msSince(t_rig);
+  const double rig_cpu_ms = perf::processCpuMs() - cpu_rig0;
   const double span_s = seconds;
-  const double core_fraction = rig_ms * 1e-3 / span_s;
+  // The share of one core is the CPU time the integration took per second of data; the wall
+  // time beside it equals it on an otherwise idle machine and grows when other work runs.
+  const double core_fraction = rig_cpu_ms * 1e-3 / span_s;
+  const double wall_fraction = rig_ms * 1e-3 / span_s;
   std::cout << "Whole rig, default pipeline (crop, downsample, outlier removal, discretized rays, "
                "auto backend), one thread:\n  "
             << all.size() << " frames, " << raw_points / span_s / 1e6 << " M raw points/s, "
-            << rig_ms << " ms for " << span_s << " s of data = " << 100.0 * core_fraction
-            << " % of one core\n";
+            << rig_cpu_ms << " ms of CPU for " << span_s << " s of data = " << 100.0 * core_fraction
+            << " % of one core (wall " << rig_ms << " ms, " << 100.0 * wall_fraction << " %)\n";
   for (const auto& [cam, ms] : per_camera_ms) {
     std::cout << "  camera " << cam << ": median " << perf::median(ms)
               << " ms per frame (pre-processing " << perf::median(per_camera_pre[cam])
@@ -339,6 +349,7 @@ int main(int argc, char** argv) {
   out["key_agreement"] = std::min(worst_disc, worst_exact);
   out["key_agreement_scans"] = worst_scan;
   out["rig_core_fraction"] = core_fraction;
+  out["rig_wall_fraction"] = wall_fraction;
   out["memory_ratio"] = double(disc1.memory_bytes) / double(oct_disc.memory_bytes);
   std::cout << out.dump() << std::endl;
   return 0;
