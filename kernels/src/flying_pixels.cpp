@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "cpu_features.hpp"
 
@@ -14,9 +15,17 @@ namespace {
 // when the window's least depth is below d − jump and its greatest above d + jump. The
 // window's extremes come from per-column extremes of the three rows (taken once per column,
 // not once per window that contains it), with NaN neighbours left out: as in a comparison,
-// where NaN is never nearer nor farther. No finiteness test is needed for the pixel itself:
-// for a NaN or infinite depth d both d − jump and d + jump are NaN or infinite in the
-// direction that makes every comparison false, so such a pixel is never marked.
+// where NaN is never nearer nor farther. It is flying too when, on one of the four lines
+// through it (row, column, two diagonals), one neighbour is nearer than d − jump and the
+// opposite one has no return (NaN): the pixel sits between a near surface and something the
+// camera could not measure, a background past its range. And it is flying when no
+// neighbour lies within the jump of d (it is unsupported): a real surface continues into a
+// neighbouring pixel, a lone mixed pixel (say, one whose foreground neighbours are mixed as
+// well) does not. For the extremes no finiteness
+// test is needed for the pixel itself: for a NaN or infinite depth d both d − jump and
+// d + jump are NaN or infinite in the direction that makes every comparison false. The
+// opposite-neighbour and support tests are masked to finite d (d = +inf with relative_jump 0 has
+// d − jump = +inf, which every finite neighbour is below).
 inline __attribute__((always_inline)) std::size_t flyingRow(const float* above, const float* row,
                                                             const float* below, int width,
                                                             float min_jump_m, float relative_jump,
@@ -47,7 +56,24 @@ inline __attribute__((always_inline)) std::size_t flyingRow(const float* above, 
       const float g = col_max[j - 1] > col_max[j] ? col_max[j - 1] : col_max[j];
       const float least = l < col_min[j + 1] ? l : col_min[j + 1];
       const float greatest = g > col_max[j + 1] ? g : col_max[j + 1];
-      const std::uint8_t m = (least < lo) & (greatest > hi);
+      // Opposite neighbours: one nearer, the other without a return (x != x: NaN).
+      const float a0 = above[u - 1], b0 = below[u + 1], a1 = above[u], b1 = below[u];
+      const float a2 = above[u + 1], b2 = below[u - 1], a3 = row[u - 1], b3 = row[u + 1];
+      const bool unmeasured_far = ((a0 < lo) & (b0 != b0)) | ((b0 < lo) & (a0 != a0)) |
+                                  ((a1 < lo) & (b1 != b1)) | ((b1 < lo) & (a1 != a1)) |
+                                  ((a2 < lo) & (b2 != b2)) | ((b2 < lo) & (a2 != a2)) |
+                                  ((a3 < lo) & (b3 != b3)) | ((b3 < lo) & (a3 != a3));
+      // Support: a neighbour within the jump (NaN is never within it).
+      const float c0 = above[u - 1] - d, c1 = above[u] - d, c2 = above[u + 1] - d;
+      const float c3 = row[u - 1] - d, c4 = row[u + 1] - d;
+      const float c5 = below[u - 1] - d, c6 = below[u] - d, c7 = below[u + 1] - d;
+      const bool supported = ((c0 <= jump) & (c0 >= -jump)) | ((c1 <= jump) & (c1 >= -jump)) |
+                             ((c2 <= jump) & (c2 >= -jump)) | ((c3 <= jump) & (c3 >= -jump)) |
+                             ((c4 <= jump) & (c4 >= -jump)) | ((c5 <= jump) & (c5 >= -jump)) |
+                             ((c6 <= jump) & (c6 >= -jump)) | ((c7 <= jump) & (c7 >= -jump));
+      const bool finite = d - d == 0.0f;  // an infinite d (relative_jump 0) has lo = +inf
+      const std::uint8_t m =
+          ((least < lo) & (greatest > hi)) | ((unmeasured_far | !supported) & finite);
       mask[u] = m;
       marked += m;
     }
@@ -120,7 +146,24 @@ std::size_t markFlyingPixelsReference(const PointsSoA& points_cam, int width, in
           farther |= e > d + jump;
         }
       }
-      if (nearer && farther) {
+      // A nearer neighbour opposite one without a return (NaN) on a line through the pixel.
+      bool unmeasured_far = false;
+      for (const auto& [du, dv] :
+           {std::pair{1, 0}, std::pair{0, 1}, std::pair{1, 1}, std::pair{1, -1}}) {
+        const float a = z[static_cast<std::size_t>(v + dv) * width + u + du];
+        const float b = z[static_cast<std::size_t>(v - dv) * width + u - du];
+        unmeasured_far |= (a < d - jump && std::isnan(b)) || (b < d - jump && std::isnan(a));
+      }
+      // Support: some neighbour within the jump of d.
+      bool supported = false;
+      for (int dv = -1; dv <= 1; ++dv) {
+        for (int du = -1; du <= 1; ++du) {
+          if (du == 0 && dv == 0) continue;
+          const float e = z[static_cast<std::size_t>(v + dv) * width + u + du];
+          supported |= std::abs(e - d) <= jump;
+        }
+      }
+      if ((nearer && farther) || unmeasured_far || !supported) {
         mask[i] = 1;
         ++marked;
       }

@@ -1,21 +1,26 @@
 // The simulated workcell: the robot posed from the controller's joint state in rendered
 // frames, the wrist camera on forward kinematics, the exact distance model, contacts and
-// protective stops, scripted circles, joint-state interpolation and determinism.
+// protective stops, scripted circles, joint-state interpolation and determinism; the
+// engine's flying-pixel filter on the workcell's rendered frames.
 
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <iostream>
 #include <limits>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dangermap/error.hpp"
 #include "dangermap/hw/sim/scenario.hpp"
 #include "dangermap/hw/sim/workcell.hpp"
+#include "dangermap/kernels/flying_pixels.hpp"
 
 namespace dangermap::hw::sim {
 namespace {
@@ -396,6 +401,108 @@ TEST(Workcell, RejectsBadSetups) {
   WorkcellConfig config = exactCell();
   config.cameras[1].id = config.cameras[0].id;
   EXPECT_THROW(Workcell(config, {}), Error);
+}
+
+// The danger-map test's frames (config/scenarios/danger_map_test.yaml: the 10 x 20 x 10 cm
+// box on tool0 around the three circles) rendered twice with the same seeds, once with the
+// Kinect V2s' flying pixels and once without, differ in the flying pixels only. In the
+// workspace (1.5 m around the base, above the table top) the engine's filter (its default
+// jumps, 4 cm or 2 %) must drop the flying pixels that float off every surface and keep the
+// true surface pixels. Much of the arm is seen against the back wall, 4.7 m from a Kinect V2
+// and past its 4.5 m range, where the mixed pixels have no farther neighbour; the test of
+// a nearer and a farther neighbour alone lets too many through.
+
+TEST(Workcell, FlyingPixelFilterDropsFloatingPixelsAndKeepsSurfaces) {
+  WorkcellConfig with_flying = paperWorkcell(urdfPath(), 0);
+  WorkcellConfig without = with_flying;
+  for (WorkcellCamera& cam : without.cameras) cam.model.noise.flying_pixel_probability = 0.0;
+  Scenario scenario;
+  AttachedBox carried;
+  carried.size_m = {0.10, 0.20, 0.10};
+  carried.T_link_box = at(0.0, 0.0, 0.06);
+  scenario.attached_boxes.push_back(carried);
+  for (const auto& [radius, period] : {std::pair{0.20, 9.1}, {0.32, 14.69}, {0.46, 21.06}}) {
+    MotionSegment circle;
+    circle.kind = MotionKind::kCircle;
+    circle.centre_base = {0.0, 0.0, 0.45};
+    circle.radius_m = radius;
+    circle.period_s = period;
+    circle.approach_s = 0.5;
+    scenario.motion.segments.push_back(circle);
+  }
+  scenario.active_cameras = {0, 1, 2};  // the fixed cameras: two Kinect V2, the Kinect V1
+  Workcell a(with_flying, scenario), b(without, scenario);
+  const auto oldTest = [](const float* z, int w, std::size_t i) {  // nearer and farther only
+    const float d = z[i];
+    const float jump = std::max(0.04f, 0.02f * d);
+    bool nearer = false, farther = false;
+    for (int dv = -1; dv <= 1; ++dv) {
+      for (int du = -1; du <= 1; ++du) {
+        const float e = z[static_cast<std::ptrdiff_t>(i) + dv * w + du];
+        nearer |= e < d - jump;
+        farther |= e > d + jump;
+      }
+    }
+    return nearer && farther;
+  };
+  std::size_t floating = 0, floating_dropped = 0, floating_dropped_old = 0;
+  std::size_t true_v2 = 0, true_v2_dropped = 0, true_v1 = 0, true_v1_dropped = 0;
+  std::vector<kernels::Frame> fa, fb;
+  std::vector<std::uint8_t> mask;
+  for (double t = 1.0; t < a.duration(); t += 1.5) {  // one frame of each camera every 1.5 s
+    a.advanceTo(t - 0.07);
+    b.advanceTo(t - 0.07);
+    a.advanceTo(t, fa);
+    b.advanceTo(t, fb);
+    ASSERT_EQ(fa.size(), fb.size());
+    for (std::size_t k = 0; k < fa.size(); ++k) {
+      const kernels::Frame& A = fa[k];
+      const kernels::Frame& B = fb[k];
+      const int w = A.camera.width, h = A.camera.height;
+      kernels::markFlyingPixels(A.points, w, h, 0.04f, 0.02f, mask);
+      const float* za = A.points.z.data();
+      const float* zb = B.points.z.data();
+      for (int v = 1; v + 1 < h; ++v) {
+        for (int u = 1; u + 1 < w; ++u) {
+          const std::size_t i = static_cast<std::size_t>(v) * w + u;
+          if (!std::isfinite(za[i])) continue;
+          const Eigen::Vector3d p = A.T_base_cam * A.points.point(i).cast<double>();
+          if (!(p.norm() < 1.5 && p.z() > 0.05)) continue;
+          if (za[i] == zb[i]) {  // a true surface pixel (with the Gaussian noise)
+            (A.camera_id == 2 ? true_v1 : true_v2) += 1;
+            (A.camera_id == 2 ? true_v1_dropped : true_v2_dropped) += mask[i];
+            continue;
+          }
+          ASSERT_NE(A.camera_id, 2) << "the Kinect V1 has no flying pixels";
+          // Floating: more than a voxel (5 cm) from every true depth around it.
+          float nearest = std::numeric_limits<float>::infinity();
+          for (int dv = -1; dv <= 1; ++dv) {
+            for (int du = -1; du <= 1; ++du) {
+              const float e = zb[i + static_cast<std::size_t>(dv * w) + du];
+              if (std::isfinite(e)) nearest = std::min(nearest, std::abs(e - za[i]));
+            }
+          }
+          if (!(nearest > 0.05f)) continue;
+          ++floating;
+          floating_dropped += mask[i];
+          floating_dropped_old += oldTest(za, w, i) ? 1 : 0;
+        }
+      }
+    }
+  }
+  ASSERT_GT(floating, 1000u);
+  ASSERT_GT(true_v2, 100000u);
+  ASSERT_GT(true_v1, 100000u);
+  const auto share = [](std::size_t n, std::size_t of) { return static_cast<double>(n) / of; };
+  EXPECT_GE(share(floating_dropped, floating), 0.95) << floating << " floating flying pixels";
+  EXPECT_LT(share(floating_dropped_old, floating), 0.95);  // what the old test left
+  EXPECT_GE(1.0 - share(true_v2_dropped, true_v2), 0.99) << true_v2 << " Kinect V2 pixels";
+  EXPECT_GE(1.0 - share(true_v1_dropped, true_v1), 0.99) << true_v1 << " Kinect V1 pixels";
+  std::cout << "floating flying pixels " << floating << ": dropped "
+            << share(floating_dropped, floating) << " (nearer/farther alone "
+            << share(floating_dropped_old, floating) << "); true pixels kept: Kinect V2 "
+            << 1.0 - share(true_v2_dropped, true_v2) << " of " << true_v2 << ", Kinect V1 "
+            << 1.0 - share(true_v1_dropped, true_v1) << " of " << true_v1 << "\n";
 }
 
 }  // namespace

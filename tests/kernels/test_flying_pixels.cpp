@@ -1,4 +1,5 @@
-// Flying pixels: points between a nearer and a farther surface are marked, edge pixels of
+// Flying pixels: points between a nearer and a farther surface, between a nearer surface and
+// a background without a return, and points no neighbour supports are marked; edge pixels of
 // real surfaces are not.
 #include <gtest/gtest.h>
 
@@ -38,6 +39,69 @@ TEST(FlyingPixels, MarksMixedDepthsAtAnEdgeOnly) {
     }
   }
   EXPECT_EQ(n, 2u);  // rows 1 and 2 of the mixed column
+}
+
+TEST(FlyingPixels, MixedPixelsAgainstABackgroundPastTheRangeAreMarked) {
+  // A foreground plate at 2 m (columns 0-4) against a background past the range (NaN,
+  // columns 7-11); columns 5 and 6 mix the plate with that background at 2.4-3.8 m. Without
+  // a farther neighbour the nearer/farther test alone cannot mark them; the nearer neighbour
+  // opposite a NaN one does.
+  const int w = 12, h = 7;
+  const float nan = std::nanf("");
+  std::vector<float> z(w * h);
+  for (int v = 0; v < h; ++v) {
+    for (int u = 0; u < w; ++u) {
+      z[v * w + u] = u < 5 ? 2.0f + 0.001f * v : (u == 5 ? 2.4f + 0.2f * v : (u == 6 ? 3.8f : nan));
+    }
+  }
+  std::vector<std::uint8_t> mask;
+  markFlyingPixels(depthImage(w, h, z), w, h, 0.04f, 0.02f, mask);
+  for (int v = 1; v + 1 < h; ++v) {
+    for (int u = 1; u + 1 < w; ++u) {
+      // Column 5 lies between the plate (column 4) and column 6, which is farther or, in
+      // column 6, between column 5 (nearer) and the NaN column 7. The plate stays.
+      const bool expected = u == 5 || u == 6;
+      EXPECT_EQ(mask[v * w + u], expected ? 1 : 0) << u << "," << v;
+    }
+  }
+  // A real edge against that background stays: the plate's last row has no nearer
+  // neighbour, and a background pixel (3 m) whose nearer neighbours (the plate, the row
+  // above it) and NaN neighbour (left of it) lie side by side, not opposite, is kept too.
+  std::vector<float> corner(5 * 5, 3.0f);
+  for (int u = 0; u < 5; ++u) corner[0 * 5 + u] = corner[1 * 5 + u] = 1.0f;  // plate rows 0-1
+  corner[2 * 5 + 0] = corner[2 * 5 + 1] = nan;                               // left of (2, 2)
+  markFlyingPixels(depthImage(5, 5, corner), 5, 5, 0.04f, 0.02f, mask);
+  EXPECT_EQ(mask[2 * 5 + 2], 0);
+  EXPECT_EQ(mask[1 * 5 + 2], 0);  // the plate's edge row
+  // The same pixel with the plate above and the NaN below (opposite) is marked.
+  corner.assign(5 * 5, 3.0f);
+  for (int u = 0; u < 5; ++u) corner[0 * 5 + u] = corner[1 * 5 + u] = 1.0f;
+  for (int u = 0; u < 5; ++u) corner[3 * 5 + u] = corner[4 * 5 + u] = nan;
+  markFlyingPixels(depthImage(5, 5, corner), 5, 5, 0.04f, 0.02f, mask);
+  EXPECT_EQ(mask[2 * 5 + 2], 1);
+  EXPECT_EQ(mask[1 * 5 + 2], 0);
+}
+
+TEST(FlyingPixels, UnsupportedPixelsAreMarked) {
+  // A wall at 3 m with a mixed pixel at 2.5 m whose foreground neighbours (left of it) are
+  // mixed as well, farther than it (2.8, 2.9 m): it has no nearer neighbour and no
+  // neighbour within the jump, so it floats alone. A one-pixel rod at 1 m (a column) is
+  // supported by itself above and below, and a lone valid pixel among NaN is unsupported.
+  const int w = 9, h = 7;
+  std::vector<float> z(w * h, 3.0f);
+  z[3 * w + 4] = 2.5f;
+  z[2 * w + 3] = 2.8f;
+  z[3 * w + 3] = 2.9f;
+  z[4 * w + 3] = 2.8f;
+  for (int v = 0; v < h; ++v) z[v * w + 7] = 1.0f;
+  std::vector<std::uint8_t> mask;
+  markFlyingPixels(depthImage(w, h, z), w, h, 0.04f, 0.02f, mask);
+  EXPECT_EQ(mask[3 * w + 4], 1);
+  for (int v = 1; v + 1 < h; ++v) EXPECT_EQ(mask[v * w + 7], 0) << v;  // the rod
+  EXPECT_EQ(mask[1 * w + 1], 0);                                       // the wall
+  std::vector<float> lone(3 * 3, std::nanf(""));
+  lone[4] = 2.0f;
+  EXPECT_EQ(markFlyingPixels(depthImage(3, 3, lone), 3, 3, 0.04f, 0.02f, mask), 1u);
 }
 
 TEST(FlyingPixels, SlopesAndThinObjectsStay) {
