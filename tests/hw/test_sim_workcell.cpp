@@ -408,10 +408,9 @@ TEST(Workcell, RejectsBadSetups) {
 // Kinect V2s' flying pixels and once without, differ in the flying pixels only. In the
 // workspace (1.5 m around the base, above the table top) the engine's filter (its default
 // jumps, 4 cm or 2 %) must drop the flying pixels that float off every surface and keep the
-// true surface pixels. Much of the arm is seen against the back wall, 4.7 m from a Kinect V2
-// and past its 4.5 m range, where the mixed pixels have no farther neighbour; the test of
-// a nearer and a farther neighbour alone lets too many through.
-
+// true surface pixels. Much of the arm is seen against the back wall, about 4.7 m from a
+// Kinect V2 and past its 4.5 m range, where the mixed pixels have no farther neighbour; the
+// test of a nearer and a farther neighbour alone lets too many through.
 TEST(Workcell, FlyingPixelFilterDropsFloatingPixelsAndKeepsSurfaces) {
   WorkcellConfig with_flying = paperWorkcell(urdfPath(), 0);
   WorkcellConfig without = with_flying;

@@ -4,17 +4,17 @@
 /// background depths at an edge into points floating between the two surfaces. A pixel is
 /// flying when its 3×3 neighbourhood holds both a nearer and a farther point by more than a
 /// jump: it lies strictly between two surfaces. Where the background is past the camera's
-/// range (the Kinect V2 sees the arm against a wall 4.7 m away, beyond its 4.5 m), the
-/// background pixels have no return and the mixed pixels no farther neighbour; so a pixel
-/// is flying too when, on a line through it (its row, column or a diagonal), one neighbour
-/// is nearer by more than the jump and the opposite one has no return. And a pixel with no
-/// neighbour within the jump of its depth is flying (unsupported): a real surface continues
-/// into a neighbouring pixel, a mixed pixel whose foreground neighbours are mixed as well
-/// floats alone. Edge pixels of a real surface have a neighbour on their own surface and no
-/// nearer (foreground) neighbour, or no farther or unmeasured (background) one opposite it,
-/// and stay; a background pixel whose nearer neighbour and unmeasured one lie side by side
-/// (not opposite) stays too. Lost are real surfaces steeper than the jump per pixel or
-/// thinner than a pixel in both image directions.
+/// range (a Kinect V2 of the paper's workcell sees the arm against the back wall about
+/// 4.7 m away, beyond its 4.5 m), the background pixels have no return and the mixed pixels
+/// no farther neighbour; so a pixel is flying too when, on a line through it (its row,
+/// column or a diagonal), one neighbour is nearer by more than the jump and the opposite
+/// one has no return. And a pixel with no neighbour within the jump of its depth is flying
+/// (unsupported): a real surface continues into a neighbouring pixel, a mixed pixel whose
+/// foreground neighbours are mixed as well floats alone. Edge pixels of a real surface have a
+/// neighbour on their own surface and no nearer (foreground) neighbour, or no farther or unmeasured
+/// (background) one opposite it, and stay; a background pixel whose nearer neighbour and unmeasured
+/// one lie side by side (not opposite) stays too. Lost are real surfaces steeper than the jump per
+/// pixel or thinner than a pixel in both image directions.
 
 #include <cstdint>
 #include <vector>
