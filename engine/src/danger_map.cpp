@@ -219,15 +219,7 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     stats.reset = u.occupied.size();
     stats.decayed = m;
     camera_occupied_[cam] = u.occupied;
-
-    if (config_.decay_unobserved) decayUnobserved(u.stamp_s, stats);
-
-    camera_stamp_s_[cam] = std::max(camera_stamp_s_[cam], u.stamp_s);
-    latest_stamp_s_ = std::max(latest_stamp_s_, u.stamp_s);
-    const std::size_t costed_after = costedCount();
-    stats.held =
-        config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
-    if (stats.removed > 0) grid_.removeEmptyBlocks();
+    finishApply(u, stats);
     return stats;
   }
   ApplyStats stats;
@@ -307,16 +299,20 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     if (scratch_cost_[j] == 0.0f) ++stats.removed;
   }
   stats.decayed = m;
+  finishApply(u, stats);
+  return stats;
+}
 
+void DangerMap::finishApply(const FrameUpdate& u, ApplyStats& stats) {
   if (config_.decay_unobserved) decayUnobserved(u.stamp_s, stats);
-
+  const int cam = u.camera_id;
   camera_stamp_s_[cam] = std::max(camera_stamp_s_[cam], u.stamp_s);
   latest_stamp_s_ = std::max(latest_stamp_s_, u.stamp_s);
   const std::size_t costed_after = costedCount();
-  stats.held =
-      config_.decay_unobserved ? 0 : costed_after - std::min(costed_after, m + stats.reset);
+  stats.held = config_.decay_unobserved
+                   ? 0
+                   : costed_after - std::min(costed_after, stats.decayed + stats.reset);
   if (stats.removed > 0) grid_.removeEmptyBlocks();
-  return stats;
 }
 
 void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {

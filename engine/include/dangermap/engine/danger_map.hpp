@@ -127,6 +127,9 @@ class DangerMap : public MapReader {
  private:
   void setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c, double stamp_s);
   void decayUnobserved(double stamp_s, ApplyStats& stats);
+  // apply()'s last steps, after the frame's own voxels: unobserved decay (when configured),
+  // the stamps, the held count, and dropping blocks left empty.
+  void finishApply(const FrameUpdate& u, ApplyStats& stats);
   void noteChanged(const VoxelKey& k);
 
   WorkspaceIndex workspace_;
