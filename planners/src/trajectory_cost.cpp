@@ -139,43 +139,11 @@ struct TrajectoryCost::Impl {
       return i < 0 ? 0.0 : static_cast<double>(cost[static_cast<std::size_t>(i)]);
     };
     if (ka == kb) return length * costOf(ka);
-    const double res = grid.resolution;
-    const Eigen::Vector3d d = b - a;
-    std::int32_t current[3] = {ka.x, ka.y, ka.z};
-    const std::int32_t target[3] = {kb.x, kb.y, kb.z};
-    int step[3];
-    std::int64_t remaining[3];
-    double t_next[3];
-    const auto faceParameter = [&](int axis) {
-      const std::int32_t face = step[axis] > 0 ? current[axis] + 1 : current[axis];
-      return (face * res - a[axis]) / d[axis];
-    };
-    for (int i = 0; i < 3; ++i) {
-      const std::int64_t diff = std::int64_t{target[i]} - current[i];
-      step[i] = diff > 0 ? 1 : (diff < 0 ? -1 : 0);
-      remaining[i] = std::abs(diff);
-      t_next[i] = remaining[i] > 0 ? faceParameter(i) : std::numeric_limits<double>::infinity();
-    }
-    double t_prev = 0.0, s_prev = 0.0, sum = 0.0;
-    bool first = true;
-    while (remaining[0] + remaining[1] + remaining[2] > 0) {
-      int axis = 0;
-      if (t_next[1] < t_next[axis]) axis = 1;
-      if (t_next[2] < t_next[axis]) axis = 2;
-      const double t = std::clamp(t_next[axis], t_prev, 1.0);
-      const double s = t * length;
-      if (s > s_prev || first) {
-        sum += (s - s_prev) * costOf({current[0], current[1], current[2]});
-        s_prev = s;
-      }
-      first = false;
-      t_prev = t;
-      current[axis] += step[axis];
-      --remaining[axis];
-      t_next[axis] =
-          remaining[axis] > 0 ? faceParameter(axis) : std::numeric_limits<double>::infinity();
-    }
-    return sum + (length - s_prev) * costOf(kb);
+    double sum = 0.0;
+    kernels::forEachSegmentSpan(
+        a, b, grid.resolution, ka, kb, length,
+        [&](const kernels::VoxelKey& k, double piece) { sum += piece * costOf(k); });
+    return sum;
   }
 
   // Danger of one point's segment a → b (`length` = |b − a|) that may touch costed voxels,

@@ -214,6 +214,64 @@ struct VoxelSpan {
   double length_m = 0.0;
 };
 
+/// The walk of `segmentVoxelSpans` without its checks or its list: visit(key, length_m) for
+/// every span in order. key_a and key_b are the voxels holding a and b, length is |b − a|.
+/// Endpoints must be finite and within 2^30 voxels. For callers that fold the spans as they
+/// go (the Eq. 4 cost), with the same arithmetic and so the same spans.
+template <typename Visit>
+inline void forEachSegmentSpan(const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+                               double resolution, const VoxelKey& key_a, const VoxelKey& key_b,
+                               double length, Visit&& visit) {
+  if (key_a == key_b) {
+    visit(key_a, length);
+    return;
+  }
+  // The walk is driven by the keys: each axis takes exactly |key_b − key_a| steps, so it
+  // ends in key_b whatever the rounding of the face parameters. Those only order the steps
+  // and give the lengths; each is computed from its face directly (no accumulated drift) and
+  // clamped to be non-decreasing within [0, 1].
+  const Eigen::Vector3d d = b - a;
+  std::int32_t current[3] = {key_a.x, key_a.y, key_a.z};
+  const std::int32_t target[3] = {key_b.x, key_b.y, key_b.z};
+  int step[3];
+  std::int64_t remaining[3];
+  double t_next[3];
+  const auto faceParameter = [&](int axis) {
+    const std::int32_t face = step[axis] > 0 ? current[axis] + 1 : current[axis];
+    return (face * resolution - a[axis]) / d[axis];
+  };
+  for (int i = 0; i < 3; ++i) {
+    const std::int64_t diff = std::int64_t{target[i]} - current[i];
+    step[i] = diff > 0 ? 1 : (diff < 0 ? -1 : 0);
+    remaining[i] = std::abs(diff);
+    // A key difference implies a coordinate difference of the same sign, so d[i] != 0.
+    t_next[i] = remaining[i] > 0 ? faceParameter(i) : std::numeric_limits<double>::infinity();
+  }
+  double t_prev = 0.0;
+  double s_prev = 0.0;  // distance from a to the entry of the current voxel, metres
+  bool first = true;
+  while (remaining[0] + remaining[1] + remaining[2] > 0) {
+    int axis = 0;
+    if (t_next[1] < t_next[axis]) axis = 1;
+    if (t_next[2] < t_next[axis]) axis = 2;
+    const double t = std::clamp(t_next[axis], t_prev, 1.0);
+    const double s = t * length;
+    // A zero-length piece is a corner or edge passed exactly (or a start on a face moving
+    // away from it): only the voxel holding a is kept then, as an end voxel.
+    if (s > s_prev || first) {
+      visit(VoxelKey{current[0], current[1], current[2]}, s - s_prev);
+      s_prev = s;
+    }
+    first = false;
+    t_prev = t;
+    current[axis] += step[axis];
+    --remaining[axis];
+    t_next[axis] =
+        remaining[axis] > 0 ? faceParameter(axis) : std::numeric_limits<double>::infinity();
+  }
+  visit(key_b, length - s_prev);
+}
+
 /// Every voxel the segment a → b passes through (end voxels included) with the length of
 /// the segment inside it, in order; the lengths sum to |b − a| (within rounding). Exact
 /// Amanatides–Woo in double precision on the voxels [k·res, (k+1)·res). The first span is
