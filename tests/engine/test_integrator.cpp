@@ -213,14 +213,14 @@ TEST(IntegratorOctomapAgreement, DiscretizedModeMatchesComputeDiscreteUpdate) {
 }
 
 // A sequence in which an obstacle moves: the three backends must leave identical maps.
-std::vector<Frame> movingObstacleSequence() {
+std::vector<Frame> movingObstacleSequence(int width = 200, int height = 160) {
   std::vector<Frame> frames;
   const Eigen::Vector3d eye(1.9, 0.8, 1.2);
   for (int i = 0; i < 8; ++i) {
     auto boxes = testing::defaultBoxes();
     const double y = -0.6 + 0.15 * i;
     boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
-    frames.push_back(cameraFrame(0.1 * i, 0, boxes, eye, 200, 160));
+    frames.push_back(cameraFrame(0.1 * i, 0, boxes, eye, width, height));
   }
   return frames;
 }
@@ -285,14 +285,7 @@ TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
 // order, the same stamps and the same per-frame counts, in each mode and backend and with the
 // default pipeline. Frames of 256×200 pixels, so that the transform splits into ranges.
 TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
-  std::vector<Frame> frames;
-  const Eigen::Vector3d eye(1.9, 0.8, 1.2);
-  for (int i = 0; i < 8; ++i) {
-    auto boxes = testing::defaultBoxes();
-    const double y = -0.6 + 0.15 * i;
-    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
-    frames.push_back(cameraFrame(0.1 * i, 0, boxes, eye, 256, 200));
-  }
+  const std::vector<Frame> frames = movingObstacleSequence(256, 200);
   struct Case {
     const char* name;
     IntegratorConfig config;

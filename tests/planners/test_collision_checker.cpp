@@ -30,6 +30,22 @@ Eigen::VectorXd upright() {
 class CollisionCheckerTest : public ::testing::Test {
  protected:
   CollisionCheckerTest() : model_(RobotModel::fromFile(test::ur5UrdfPath())), map_({}) {}
+  // Clutter in the reach of the arm: two boxes and `voxels` single voxels scattered (drawn
+  // from rng), none around the base and shoulder, which every configuration occupies.
+  void addClutter(std::mt19937& rng, std::size_t voxels) {
+    addOccupiedBox(map_, {0.3, -0.1, 0.0}, {0.5, 0.1, 0.4}, 0);
+    addOccupiedBox(map_, {-0.5, 0.3, 0.2}, {-0.3, 0.6, 0.5}, 1);
+    engine::FrameUpdate scatter;
+    scatter.camera_id = 2;
+    scatter.stamp_s = 1.0;
+    std::uniform_real_distribution<double> u(-0.9, 0.9);
+    while (scatter.occupied.size() < voxels) {
+      const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.5);
+      if (p.head<2>().norm() > 0.3) scatter.occupied.push_back(map_.keyOf(p));
+    }
+    map_.apply(scatter);
+  }
+
   RobotModel model_;
   engine::DangerMap map_;
 };
@@ -67,20 +83,8 @@ TEST_F(CollisionCheckerTest, AdjacentLinksAreNeverSelfPairs) {
 }
 
 TEST_F(CollisionCheckerTest, FastPathNeverFreeWhereFclCollides) {
-  // Clutter in the reach of the arm: two boxes and a scatter of single voxels.
-  addOccupiedBox(map_, {0.3, -0.1, 0.0}, {0.5, 0.1, 0.4}, 0);
-  addOccupiedBox(map_, {-0.5, 0.3, 0.2}, {-0.3, 0.6, 0.5}, 1);
-  engine::FrameUpdate scatter;
-  scatter.camera_id = 2;
-  scatter.stamp_s = 1.0;
   std::mt19937 rng(7);
-  std::uniform_real_distribution<double> u(-0.9, 0.9);
-  while (scatter.occupied.size() < 300) {
-    const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.5);
-    // Not around the base and shoulder, which every configuration occupies.
-    if (p.head<2>().norm() > 0.3) scatter.occupied.push_back(map_.keyOf(p));
-  }
-  map_.apply(scatter);
+  addClutter(rng, 300);
   // The map part alone (no early exit on the table or the links), then everything.
   CollisionCheckerConfig map_only;
   map_only.check_self = false;
@@ -132,18 +136,8 @@ TEST_F(CollisionCheckerTest, MotionStepsMoveNoPointMoreThanHalfAVoxel) {
 TEST_F(CollisionCheckerTest, MotionCheckAgreesWithCheckingEveryState) {
   // The fast motion check skips states that the margins of a checked state prove free; its
   // answer (and the last free fraction) must be that of checking every state in order.
-  addOccupiedBox(map_, {0.3, -0.1, 0.0}, {0.5, 0.1, 0.4}, 0);
-  addOccupiedBox(map_, {-0.5, 0.3, 0.2}, {-0.3, 0.6, 0.5}, 1);
-  engine::FrameUpdate scatter;
-  scatter.camera_id = 2;
-  scatter.stamp_s = 1.0;
   std::mt19937 rng(17);
-  std::uniform_real_distribution<double> u(-0.9, 0.9);
-  while (scatter.occupied.size() < 150) {
-    const Eigen::Vector3d p(u(rng), u(rng), u(rng) + 0.5);
-    if (p.head<2>().norm() > 0.3) scatter.occupied.push_back(map_.keyOf(p));
-  }
-  map_.apply(scatter);
+  addClutter(rng, 150);
   CollisionCheckerConfig padded;
   padded.padding_m = 0.02;
   padded.map_clearance_m = 0.03;
