@@ -27,8 +27,8 @@ preprocess:
     mean_k: 8                        # neighbours per point, >= 1
     stddev_mul: 3.0                  # threshold: mean + stddev_mul * sigma
   cropped_points_clear_space: true   # rays to cropped points still clear free space
-  flying_pixel_filter: true          # organised frames: drop points between a nearer and a farther neighbour
-  flying_pixel_min_jump_m: 0.04      # flying pixels: depth jump to both neighbours, m
+  flying_pixel_filter: true          # organised frames: drop mixed-depth (flying) pixels at edges
+  flying_pixel_min_jump_m: 0.04      # flying pixels: least depth jump to a neighbour, m
   flying_pixel_relative_jump: 0.02   # or this fraction of the depth if larger
 integrator:
   ray_mode: discretized              # exact | discretized

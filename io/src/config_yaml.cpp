@@ -297,9 +297,9 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
   line(os, 2, "cropped_points_clear_space", boolean(p.cropped_points_clear_space),
        "rays to cropped points still clear free space");
   line(os, 2, "flying_pixel_filter", boolean(p.flying_pixel_filter),
-       "organised frames: drop points between a nearer and a farther neighbour");
+       "organised frames: drop mixed-depth (flying) pixels at edges");
   line(os, 2, "flying_pixel_min_jump_m", number(p.flying_pixel_min_jump_m),
-       "flying pixels: depth jump to both neighbours, m");
+       "flying pixels: least depth jump to a neighbour, m");
   line(os, 2, "flying_pixel_relative_jump", number(p.flying_pixel_relative_jump),
        "or this fraction of the depth if larger");
   os << "integrator:\n";
