@@ -67,10 +67,11 @@ inline __attribute__((always_inline)) std::size_t flyingRow(const float* above, 
       const float c0 = above[u - 1] - d, c1 = above[u] - d, c2 = above[u + 1] - d;
       const float c3 = row[u - 1] - d, c4 = row[u + 1] - d;
       const float c5 = below[u - 1] - d, c6 = below[u] - d, c7 = below[u + 1] - d;
-      const bool supported = ((c0 <= jump) & (c0 >= -jump)) | ((c1 <= jump) & (c1 >= -jump)) |
-                             ((c2 <= jump) & (c2 >= -jump)) | ((c3 <= jump) & (c3 >= -jump)) |
-                             ((c4 <= jump) & (c4 >= -jump)) | ((c5 <= jump) & (c5 >= -jump)) |
-                             ((c6 <= jump) & (c6 >= -jump)) | ((c7 <= jump) & (c7 >= -jump));
+      // |c| <= jump, one mask and one comparison each (false for NaN, as both comparisons).
+      const bool supported = (std::fabs(c0) <= jump) | (std::fabs(c1) <= jump) |
+                             (std::fabs(c2) <= jump) | (std::fabs(c3) <= jump) |
+                             (std::fabs(c4) <= jump) | (std::fabs(c5) <= jump) |
+                             (std::fabs(c6) <= jump) | (std::fabs(c7) <= jump);
       const bool finite = d - d == 0.0f;  // an infinite d (relative_jump 0) has lo = +inf
       const std::uint8_t m =
           ((least < lo) & (greatest > hi)) | ((unmeasured_far | !supported) & finite);
