@@ -1,5 +1,6 @@
 // Micro-benchmarks of the point-cloud kernels: transform + crop, voxel keys, voxel-grid
-// downsampling and statistical outlier removal, on deterministic synthetic clouds.
+// downsampling, statistical outlier removal and the flying-pixel mask, on deterministic
+// synthetic clouds.
 
 #include <benchmark/benchmark.h>
 
@@ -10,6 +11,7 @@
 #include <random>
 #include <vector>
 
+#include "dangermap/kernels/flying_pixels.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
 #include "dangermap/kernels/voxel_downsample.hpp"
@@ -151,6 +153,53 @@ BENCHMARK(BM_StatisticalOutlierMask)
     ->Args({217088, 8, 0})
     ->Args({217088, 20, 1})
     ->Unit(benchmark::kMillisecond);
+
+// A Kinect V2 sized organised frame (512 × 424, camera frame): a wall 3 m away, a box 1.2 m
+// away over a third of the view, 2 mm depth noise, 5 % pixels without a return.
+PointsSoA organisedFrame(int w, int h, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::normal_distribution<float> noise(0.0f, 0.002f);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  PointsSoA p;
+  p.reserve(static_cast<std::size_t>(w) * h);
+  for (int v = 0; v < h; ++v) {
+    for (int c = 0; c < w; ++c) {
+      if (u(rng) < 0.05f) {
+        p.push_back(nan, nan, nan);
+        continue;
+      }
+      const bool box = c > w / 3 && c < 2 * w / 3 && v > h / 4;
+      const float z = (box ? 1.2f : 3.0f) + noise(rng);
+      const float x = (c - 0.5f * w) / 365.0f * z, y = (v - 0.5f * h) / 365.0f * z;
+      p.push_back(x, y, z);
+    }
+  }
+  return p;
+}
+
+void BM_MarkFlyingPixels(benchmark::State& state) {
+  const int w = 512, h = 424;
+  const PointsSoA p = organisedFrame(w, h, 5);
+  std::vector<std::uint8_t> mask;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(dangermap::kernels::markFlyingPixels(p, w, h, 0.04f, 0.02f, mask));
+  }
+  state.SetItemsProcessed(state.iterations() * w * h);
+}
+BENCHMARK(BM_MarkFlyingPixels);
+
+void BM_MarkFlyingPixelsReference(benchmark::State& state) {
+  const int w = 512, h = 424;
+  const PointsSoA p = organisedFrame(w, h, 5);
+  std::vector<std::uint8_t> mask;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(
+        dangermap::kernels::markFlyingPixelsReference(p, w, h, 0.04f, 0.02f, mask));
+  }
+  state.SetItemsProcessed(state.iterations() * w * h);
+}
+BENCHMARK(BM_MarkFlyingPixelsReference);
 
 }  // namespace
 
