@@ -334,6 +334,38 @@ int main(int argc, char** argv) {
               << ", free space " << perf::median(per_camera_free[cam]) << ")\n";
   }
 
+  // ---- The whole rig in batches: each 1/30 s window's frames (one per camera at most,
+  // the F200's period) integrated together, their pre-processing and free space in parallel;
+  // one and two threads on the same batches.
+  std::vector<std::vector<const Frame*>> batches;
+  {
+    std::vector<const Frame*> by_stamp;
+    for (const auto& f : all) by_stamp.push_back(&f);
+    std::stable_sort(by_stamp.begin(), by_stamp.end(),
+                     [](const Frame* a, const Frame* b) { return a->stamp_s < b->stamp_s; });
+    constexpr double kWindow = 1.0 / 30.0;
+    for (const Frame* f : by_stamp) {
+      if (batches.empty() || f->stamp_s >= batches.back().front()->stamp_s + kWindow) {
+        batches.emplace_back();
+      }
+      batches.back().push_back(f);
+    }
+  }
+  double batch_ms[3] = {0.0, 0.0, 0.0};
+  for (int threads : {1, 2}) {
+    IntegratorConfig cfg;
+    cfg.num_threads = threads;
+    Integrator batched(cfg);
+    const auto t0 = Clock::now();
+    for (const auto& b : batches) batched.integrateBatch(b);
+    batch_ms[threads] = perf::msSince(t0);
+  }
+  const double rig_scaling = batch_ms[1] / batch_ms[2];
+  std::cout << "Whole rig in " << batches.size()
+            << " batches of the frames within 1/30 s: one thread " << batch_ms[1]
+            << " ms, two threads " << batch_ms[2] << " ms for " << span_s
+            << " s of data (two-thread scaling " << rig_scaling << "x)\n";
+
   out["frames"] = kv2.size();
   out["points_per_frame"] = kv2.empty() ? 0 : pts / kv2.size();
   out["octomap_ms"] = {{"exact", oct_exact.median_ms}, {"discretized", oct_disc.median_ms}};
@@ -350,6 +382,7 @@ int main(int argc, char** argv) {
   out["key_agreement_scans"] = worst_scan;
   out["rig_core_fraction"] = core_fraction;
   out["rig_wall_fraction"] = wall_fraction;
+  out["thread_scaling_rig_batches"] = rig_scaling;
   out["memory_ratio"] = double(disc1.memory_bytes) / double(oct_disc.memory_bytes);
   std::cout << out.dump() << std::endl;
   return 0;
