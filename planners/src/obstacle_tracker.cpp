@@ -228,6 +228,7 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
     tr.voxels = std::move(found[p.m]);
     groupIntoBlocks(tr, resolution_m);
     tr.last_seen_s = stamp_s;
+    tr.seen_in_latest_update = true;
     ++tr.observations;
   }
   // An unmatched cluster appeared unless tracking just began or it lies beside a known
@@ -248,6 +249,7 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
   std::vector<TrackedObstacle> next;
   for (std::size_t t = 0; t < tracks_.size(); ++t) {
     if (track_used[t] || stamp_s - tracks_[t].last_seen_s <= config_.max_track_age_s) {
+      tracks_[t].seen_in_latest_update = track_used[t] != 0;
       next.push_back(std::move(tracks_[t]));
     }
   }

@@ -122,6 +122,9 @@ void ReflexConfig::validate() const {
     throw makeError("ReflexConfig: new_obstacle_guard_m and new_obstacle_window_s must be >= 0, ",
                     "got ", new_obstacle_guard_m, " and ", new_obstacle_window_s);
   }
+  if (new_obstacle_min_voxels == 0) {
+    throw makeError("ReflexConfig: new_obstacle_min_voxels must be >= 1");
+  }
   if (min_observations_for_velocity < 2) {
     throw makeError("ReflexConfig: min_observations_for_velocity must be >= 2, got ",
                     min_observations_for_velocity);
@@ -204,7 +207,11 @@ ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& bod
     }
     const bool unmeasured =
         !ob.has_velocity || ob.observations < config_.min_observations_for_velocity;
-    if (!r.reflexive && unmeasured && ob.appeared && r.distance_m < config_.new_obstacle_guard_m &&
+    // Only a cluster seen now: a lost track keeps its old voxels and first stamp while it ages
+    // out, and would stay "new" for the tracker's max_track_age_s.
+    if (!r.reflexive && unmeasured && ob.appeared && ob.seen_in_latest_update &&
+        ob.voxels.size() >= config_.new_obstacle_min_voxels &&
+        r.distance_m < config_.new_obstacle_guard_m &&
         ob.last_seen_s - ob.first_seen_s < config_.new_obstacle_window_s) {
       r.by_new_obstacle_guard = true;
       r.reflexive = true;

@@ -428,12 +428,21 @@ struct Supervisor::Impl {
     return false;
   }
 
+  // What tripped the worst reflexive obstacle: "Eq. 2", "distance guard" or "new obstacle".
+  std::string reflexCause() const {
+    if (assessment.worst < 0) return "?";
+    const ObstacleRisk& w = assessment.obstacles[static_cast<std::size_t>(assessment.worst)];
+    if (w.by_new_obstacle_guard) return "new obstacle";
+    if (w.by_guard) return "distance guard";
+    return config.reflex_monitor.model == RiskModel::kPaper ? "Eq. 2" : "ISO SSM";
+  }
   void startReflex(double now, const RobotFeedback& fb) {
     if (!reflex_episode) {
       if (MotionRecord* m = motion()) ++m->reflex_activations;
       reflex_episode = true;
     }
-    const std::string why = "reflex: D_risk " + std::to_string(assessment.max_risk) + " at " +
+    const std::string why = "reflex (" + reflexCause() + "): D_risk " +
+                            std::to_string(assessment.max_risk) + " at " +
                             std::to_string(assessment.min_distance_m) + " m";
     JointPath back = backtrackPath(executed, config.backtrack_fraction, config.min_backtrack_rad);
     if (!back.empty()) {

@@ -136,6 +136,15 @@ TrackedObstacle obstacleAt(const Eigen::Vector3d& p, const Eigen::Vector3d& v, i
   return o;
 }
 
+// The same as a 2×2×2 cluster growing from that voxel towards +x, +y, +z (its face nearest to
+// a body at x < p.x() is the single voxel's).
+TrackedObstacle cubeAt(const Eigen::Vector3d& p, const Eigen::Vector3d& v, int observations) {
+  TrackedObstacle o = obstacleAt(p, v, observations);
+  o.voxels = blob(o.voxels[0], 2);
+  o.centroid += Eigen::Vector3d::Constant(0.5 * kRes);
+  return o;
+}
+
 TEST(ReflexMonitor, PaperRiskFollowsEquationTwo) {
   EXPECT_DOUBLE_EQ(ReflexMonitor::paperRisk(1.0, 0.5, 1.5), 1.0 / 0.75);
   EXPECT_DOUBLE_EQ(ReflexMonitor::paperRisk(0.0, 0.01, 1.5), 0.0);
@@ -161,14 +170,14 @@ TEST(ReflexMonitor, PaperRiskFollowsEquationTwo) {
   // catches it 0.25 m away, not 0.35 m away, and not once the track is older than its window.
   ReflexConfig no_new;
   no_new.new_obstacle_guard_m = 0.0;
-  const auto fresh = obstacleAt({0.31, 0.01, 0.41}, {-5, 0, 0}, 1);
+  const auto fresh = cubeAt({0.31, 0.01, 0.41}, {-5, 0, 0}, 1);
   EXPECT_FALSE(ReflexMonitor(no_new).assess(body, {fresh}, kRes).reflexive);
   const ReflexAssessment a = m.assess(body, {fresh}, kRes);
   EXPECT_TRUE(a.reflexive);
   EXPECT_TRUE(a.obstacles[0].by_new_obstacle_guard);
   EXPECT_FALSE(a.obstacles[0].by_guard);
   EXPECT_EQ(a.obstacles[0].risk, 0.0);
-  EXPECT_FALSE(m.assess(body, {obstacleAt({0.41, 0.01, 0.41}, {-5, 0, 0}, 1)}, kRes).reflexive);
+  EXPECT_FALSE(m.assess(body, {cubeAt({0.41, 0.01, 0.41}, {-5, 0, 0}, 1)}, kRes).reflexive);
   auto from_the_start = fresh;  // there when tracking began: not "appeared"
   from_the_start.appeared = false;
   EXPECT_FALSE(m.assess(body, {from_the_start}, kRes).reflexive);
@@ -177,6 +186,57 @@ TEST(ReflexMonitor, PaperRiskFollowsEquationTwo) {
   old_unmeasured.last_seen_s = 0.3;  // tracked 0.3 s, its velocity never measured
   old_unmeasured.velocity.setZero();
   EXPECT_FALSE(m.assess(body, {old_unmeasured}, kRes).reflexive);
+}
+
+TEST(ReflexMonitor, NewObstacleGuardJudgesOnlyClustersSeenNowAndNotFragments) {
+  const std::vector<CapsuleD> body{{{0.0, 0.025, 0.0}, {0.0, 0.025, 1.0}, 0.05}};
+  const ReflexMonitor m;
+  // 8 voxels appeared 0.25 m from the body on the latest update: reflexive.
+  const auto hand = cubeAt({0.31, 0.01, 0.41}, {0, 0, 0}, 1);
+  ASSERT_TRUE(m.assess(body, {hand}, kRes).obstacles[0].by_new_obstacle_guard);
+  // Seen once, then lost: the track keeps its voxels while it ages out, but it is no new
+  // obstacle in view any more.
+  auto lost = hand;
+  lost.seen_in_latest_update = false;
+  EXPECT_FALSE(m.assess(body, {lost}, kRes).reflexive);
+  // Fragments below new_obstacle_min_voxels (4): a 3-voxel cluster is not judged by it ...
+  auto fragment = hand;
+  fragment.voxels.resize(3);
+  EXPECT_FALSE(m.assess(body, {fragment}, kRes).reflexive);
+  fragment = hand;
+  fragment.voxels.resize(4);
+  EXPECT_TRUE(m.assess(body, {fragment}, kRes).obstacles[0].by_new_obstacle_guard);
+  ReflexConfig every;
+  every.new_obstacle_min_voxels = 1;
+  auto single = obstacleAt({0.31, 0.01, 0.41}, {0, 0, 0}, 1);
+  EXPECT_FALSE(m.assess(body, {single}, kRes).reflexive);
+  EXPECT_TRUE(ReflexMonitor(every).assess(body, {single}, kRes).obstacles[0].by_new_obstacle_guard);
+  // ... but the 5 cm guard still judges fragments and lost tracks alike.
+  auto touching = obstacleAt({0.08, 0.01, 0.41}, {0, 0, 0}, 1);  // voxel from x = 0.05: 0 m
+  touching.seen_in_latest_update = false;
+  const ReflexAssessment near = m.assess(body, {touching}, kRes);
+  EXPECT_TRUE(near.reflexive);
+  EXPECT_TRUE(near.obstacles[0].by_guard);
+  every.new_obstacle_min_voxels = 0;
+  EXPECT_THROW(ReflexMonitor{every}, Error);
+}
+
+TEST(ObstacleTracker, ALostTrackAgesOutUnseen) {
+  ObstacleTracker tr;
+  const auto box = blob({0, 0, 4}, 2);
+  ASSERT_TRUE(tr.update(box, kRes, 1.0));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  EXPECT_TRUE(tr.obstacles()[0].seen_in_latest_update);
+  // Gone from the occupied-now layer: kept for max_track_age_s, marked unseen.
+  ASSERT_TRUE(tr.update({}, kRes, 1.1));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  EXPECT_FALSE(tr.obstacles()[0].seen_in_latest_update);
+  EXPECT_DOUBLE_EQ(tr.obstacles()[0].last_seen_s, 1.0);
+  // Back in view: the same track, seen again.
+  ASSERT_TRUE(tr.update(box, kRes, 1.2));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  EXPECT_TRUE(tr.obstacles()[0].seen_in_latest_update);
+  EXPECT_EQ(tr.obstacles()[0].observations, 2);
 }
 
 TEST(ReflexMonitor, ClosingSpeedCountsOnlyTheApproach) {

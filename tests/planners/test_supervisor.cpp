@@ -389,6 +389,8 @@ TEST_F(SupervisorTest, AnObstacleAppearingNearTheArmTripsTheReflexOnItsFirstMap)
   EXPECT_TRUE(w.by_new_obstacle_guard);
   EXPECT_GT(w.distance_m, 0.05);
   EXPECT_LT(w.distance_m, 0.3);
+  EXPECT_EQ(sup.events().back().what.rfind("reflex (new obstacle): ", 0), 0u)
+      << sup.events().back().what;
   // Without the rule the same blob waits for its velocity (and, at rest, never trips).
   reset();
   SupervisorConfig c = reflexOnly();
@@ -399,6 +401,31 @@ TEST_F(SupervisorTest, AnObstacleAppearingNearTheArmTripsTheReflexOnItsFirstMap)
   run(
       plain, t_ + 0.2, true, [&](double t) { return blob2.at(*map_, t); }, [] { return false; });
   EXPECT_EQ(plain.motions()[0].reflex_activations, 0);
+}
+
+TEST_F(SupervisorTest, AFlickeringFragmentNearTheArmDoesNotTripTheReflex) {
+  Supervisor sup(model_, reflexOnly());
+  // Two voxels (a camera's flying pixels) 0.2 m beside the tool for three maps, then gone:
+  // beyond the 5 cm guard, too small for the new-obstacle guard, no velocity.
+  const Eigen::Vector3d tool = startMoving(sup);
+  const kernels::VoxelKey k = map_->keyOf(tool + 0.2 * outward(tool));
+  const std::vector<kernels::VoxelKey> fragment{k, {k.x, k.y, k.z + 1}};
+  const double from_s = t_, to_s = t_ + 2.5 * kMapPeriod;
+  next_map_ = t_;
+  bool tracked = false;
+  run(
+      sup, t_ + 0.5, true,
+      [&](double t) {
+        return t >= from_s && t < to_s ? fragment : std::vector<kernels::VoxelKey>{};
+      },
+      [&] {
+        tracked = tracked || !sup.tracker().obstacles().empty();
+        return false;
+      });
+  EXPECT_TRUE(tracked);
+  EXPECT_EQ(sup.motions()[0].reflex_activations, 0);
+  EXPECT_FALSE(sawTransition(sup, SupervisorState::kBackTracking));
+  EXPECT_FALSE(sawTransition(sup, SupervisorState::kEscaping));
 }
 
 TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {

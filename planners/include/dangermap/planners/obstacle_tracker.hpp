@@ -35,7 +35,8 @@ struct ObstacleTrackerConfig {
   double velocity_baseline_s = 0.1;
   /// Clusters of fewer voxels get no velocity measurement: a fragment of two or three voxels
   /// moves its centroid by a whole voxel when one voxel flickers (5 cm in 0.1 s reads as
-  /// 0.5 m/s). Such obstacles are judged by the reflex's distance guard only.
+  /// 0.5 m/s). Such obstacles are judged by the reflex's distance guard only (the new-obstacle
+  /// guard has its own, equal, `ReflexConfig::new_obstacle_min_voxels`).
   std::size_t velocity_min_voxels = 4;
   /// A velocity measurement needs the two clusters it compares to be of comparable size (the
   /// larger at most this many times the smaller): when a cluster grows or shrinks because
@@ -65,6 +66,10 @@ struct TrackedObstacle {
   double first_seen_s = 0.0;   ///< stamp of the first update
   double last_seen_s = 0.0;    ///< stamp of the latest update
   int observations = 0;        ///< updates that saw it
+  /// Seen in the tracker's latest update. False while a lost track ages out (for up to
+  /// `ObstacleTrackerConfig::max_track_age_s`): its voxels, centroid and velocity are then those
+  /// of `last_seen_s`.
+  bool seen_in_latest_update = true;
   /// It started after the tracker's first update away from every known obstacle: it
   /// appeared (came into view), rather than being there when tracking began or splitting
   /// off a known one (see `ObstacleTrackerConfig::fragment_distance_m`).

@@ -6,6 +6,7 @@
 /// separation monitoring is a second, configurable risk model.
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <vector>
 
 #include "dangermap/kernels/capsules.hpp"
@@ -30,8 +31,9 @@ struct ReflexConfig {
   /// withdrawing at 1.2 m/s is "reflexive" within 0.96 m of the arm, and in the closed loop
   /// most reflexes fired on hands moving away or past (see README, experiments).
   bool closing_speed = true;
-  /// Eq. 2 is 0 for an obstacle at rest however close it is; an obstacle (of at least
-  /// `guard_min_voxels` voxels) nearer to the body than this is reflexive whatever its speed.
+  /// Eq. 2 is 0 for an obstacle at rest however close it is; an obstacle (any tracked cluster,
+  /// `ObstacleTrackerConfig::min_voxels` or more) nearer to the body than this is reflexive
+  /// whatever its speed.
   /// 5 cm is one voxel: the planner keeps a voxel of clearance, so only something that came
   /// to the body on its own trips it.
   double guard_distance_m = 0.05;
@@ -39,13 +41,21 @@ struct ReflexConfig {
   /// not yet measured).
   int min_observations_for_velocity = 2;
   /// A new obstacle — one that appeared (`TrackedObstacle::appeared`) less than
-  /// `new_obstacle_window_s` ago, its velocity not yet measured — nearer to the body than this is
-  /// reflexive: it appeared close to the arm (out of occlusion, from outside every view) and Eq. 2
-  /// cannot judge it for the velocity baseline. 0.3 m is what a hand at ISO 13855's 2.0 m/s covers
-  /// in that baseline (0.1 s) plus the map latency and one camera period (≈ 0.05 s). 0 turns the
-  /// rule off.
+  /// `new_obstacle_window_s` before the tracker's latest update and is seen in it
+  /// (`TrackedObstacle::seen_in_latest_update`), at least `new_obstacle_min_voxels` voxels, its
+  /// velocity not yet measured — nearer to the body than this is reflexive: it appeared close to
+  /// the arm (out of occlusion, from outside every view) and Eq. 2 cannot judge it for the
+  /// velocity baseline. 0.3 m is what a hand at ISO 13855's 2.0 m/s covers in that baseline
+  /// (0.1 s) plus the map latency and one camera period (≈ 0.05 s). 0 turns the rule off.
   double new_obstacle_guard_m = 0.3;
   double new_obstacle_window_s = 0.15;
+  /// Smaller clusters are not judged by the new-obstacle guard (the 5 cm guard still judges
+  /// them); equal to `ObstacleTrackerConfig::velocity_min_voxels`, below which the tracker never
+  /// measures a velocity either. In `sim experiments` every new-obstacle reflex fired on 2–3
+  /// voxels of the Kinect V2's flying pixels 0.2–0.5 m behind the person's forearm, seen for one
+  /// to four updates; a hand and forearm coming into view showed 30–52 voxels on its first map
+  /// in `sim intrusion` (README, experiments).
+  std::size_t new_obstacle_min_voxels = 4;
   // ISO/TS 15066 SSM terms (RiskModel::kIsoSsm), S_p = S_h + S_r + S_s + C + Z_d + Z_r with
   // S_h = v_h·(T_r + T_s) and S_r = v_r·T_r; v_h is the obstacle's tracked speed, floored at
   // `iso_min_human_speed_m_s`.

@@ -134,7 +134,10 @@ struct SupervisorEvent {
   double t_s = 0.0;
   SupervisorState from = SupervisorState::kIdle;
   SupervisorState to = SupervisorState::kIdle;
-  std::string what;  ///< why, in words ("remaining path blocked", "reflex: D_risk 1.7", …)
+  /// Why, in words ("remaining path blocked", "reflex (Eq. 2): D_risk 1.7 at 0.18 m, …"). A
+  /// reflex names the rule that tripped on its worst obstacle: "Eq. 2" (or "ISO SSM"),
+  /// "distance guard" or "new obstacle".
+  std::string what;
 };
 
 /// One motion to a goal, from setGoal to the goal reached (or cancelled).
