@@ -245,10 +245,12 @@ bool ObstacleTracker::update(const std::vector<VoxelKey>& occupied_now, double r
       if (gap.norm() <= config_.fragment_distance_m) appeared[m] = 0;
     }
   }
-  // Unmatched tracks age out; unmatched clusters start tracks (velocity unknown: 0).
+  // Unmatched tracks age out, unmatched fragments go at once; unmatched clusters start tracks
+  // (velocity unknown: 0).
   std::vector<TrackedObstacle> next;
   for (std::size_t t = 0; t < tracks_.size(); ++t) {
-    if (track_used[t] || stamp_s - tracks_[t].last_seen_s <= config_.max_track_age_s) {
+    if (track_used[t] || (stamp_s - tracks_[t].last_seen_s <= config_.max_track_age_s &&
+                          tracks_[t].voxels.size() >= config_.velocity_min_voxels)) {
       tracks_[t].seen_in_latest_update = track_used[t] != 0;
       next.push_back(std::move(tracks_[t]));
     }

@@ -237,6 +237,17 @@ TEST(ObstacleTracker, ALostTrackAgesOutUnseen) {
   ASSERT_EQ(tr.obstacles().size(), 1u);
   EXPECT_TRUE(tr.obstacles()[0].seen_in_latest_update);
   EXPECT_EQ(tr.obstacles()[0].observations, 2);
+  // A fragment (fewer than velocity_min_voxels = 4) that flickers off is dropped at once; the
+  // box beside it, lost as well, is kept.
+  std::vector<VoxelKey> both = box;
+  both.push_back({10, 0, 4});
+  both.push_back({11, 0, 4});
+  ASSERT_TRUE(tr.update(both, kRes, 1.3));
+  ASSERT_EQ(tr.obstacles().size(), 2u);
+  ASSERT_TRUE(tr.update({}, kRes, 1.4));
+  ASSERT_EQ(tr.obstacles().size(), 1u);
+  EXPECT_EQ(tr.obstacles()[0].voxels.size(), 8u);
+  EXPECT_FALSE(tr.obstacles()[0].seen_in_latest_update);
 }
 
 TEST(ReflexMonitor, ClosingSpeedCountsOnlyTheApproach) {

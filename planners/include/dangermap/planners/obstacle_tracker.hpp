@@ -27,7 +27,12 @@ struct ObstacleTrackerConfig {
   double gate_m = 0.3;
   /// Weight of a new velocity measurement in the exponential filter, (0, 1]: v ← v + w·(m − v).
   double velocity_gain = 0.5;
-  double max_track_age_s = 0.5;  ///< a track unseen for longer is dropped
+  /// A track unseen for longer is dropped (seconds). A fragment — last seen with fewer than
+  /// `velocity_min_voxels` voxels — is dropped by the first update that does not see it: it
+  /// measures no velocity, so keeping it bridges nothing, and its old voxels, where nothing is
+  /// seen now and where the planner (which avoids the voxels occupied now) may send the arm,
+  /// only held the reflex's distance guard on a flicker of flying pixels (README, experiments).
+  double max_track_age_s = 0.5;
   /// A velocity measurement compares the centroid with the track's newest centroid at least
   /// this much older (seconds). The occupied-now layer changes camera by camera, so centroids
   /// of successive updates jitter by centimetres a few milliseconds apart; over 0.1 s that
@@ -102,7 +107,8 @@ class ObstacleTracker {
   /// The same from a map or snapshot: its occupied-now voxels at its latest stamp.
   bool update(const engine::MapReader& map);
 
-  /// The live tracks (seen in the latest update, or unseen for at most max_track_age_s), by id.
+  /// The live tracks (seen in the latest update, or, unless fragments, unseen for at most
+  /// max_track_age_s), by id.
   const std::vector<TrackedObstacle>& obstacles() const noexcept { return tracks_; }
   double lastStamp() const noexcept { return last_stamp_s_; }
   const ObstacleTrackerConfig& config() const noexcept { return config_; }
