@@ -220,19 +220,15 @@ int main(int argc, char** argv) {
             << oct_exact.p90_ms << ")\n";
   std::cout << "  OctoMap insertPointCloud discretize=true    " << oct_disc.median_ms << " ("
             << oct_disc.p90_ms << ")\n";
-  for (const auto& [name, t] : ours) {
-    std::cout << "  dangermap " << std::left << std::setw(24) << name << " 1 thread  " << std::right
-              << t.median_ms << " (" << t.p90_ms << ")  backend " << t.backend << "  [pre "
-              << t.preprocess_ms << ", free " << t.freespace_ms << ", apply " << t.apply_ms
-              << "]\n";
-  }
-  for (const auto& [name, t] : {std::pair<const char*, const Timing&>{"discretized/auto", disc2},
-                                std::pair<const char*, const Timing&>{"exact/auto", exact2}}) {
-    std::cout << "  dangermap " << std::left << std::setw(24) << name << " 2 threads " << std::right
-              << t.median_ms << " (" << t.p90_ms << ")  backend " << t.backend << "  [pre "
-              << t.preprocess_ms << ", free " << t.freespace_ms << ", apply " << t.apply_ms
-              << "]\n";
-  }
+  auto printRow = [](const std::string& name, const char* threads, const Timing& t) {
+    std::cout << "  dangermap " << std::left << std::setw(24) << name << " " << threads
+              << std::right << t.median_ms << " (" << t.p90_ms << ")  backend " << t.backend
+              << "  [pre " << t.preprocess_ms << ", free " << t.freespace_ms << ", apply "
+              << t.apply_ms << "]\n";
+  };
+  for (const auto& [name, t] : ours) printRow(name, "1 thread  ", t);
+  printRow("discretized/auto", "2 threads ", disc2);
+  printRow("exact/auto", "2 threads ", exact2);
   const double speedup_disc = oct_disc.median_ms / disc1.median_ms;
   // The same free-space semantics as OctoMap's discretize=true (one ray per endpoint voxel):
   // the faster of the DDA and Embree backends.
