@@ -138,7 +138,6 @@ struct TrajectoryCost::Impl {
       const std::int64_t i = region.index(k);
       return i < 0 ? 0.0 : static_cast<double>(cost[static_cast<std::size_t>(i)]);
     };
-    if (ka == kb) return length * costOf(ka);
     double sum = 0.0;
     kernels::forEachSegmentSpan(
         a, b, grid.resolution, ka, kb, length,
