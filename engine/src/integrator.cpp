@@ -6,6 +6,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -267,6 +268,23 @@ std::size_t uniqueCellsAscending(Integrator::Scratch& s, std::size_t cell_count,
   return nu;
 }
 
+// The 26 neighbours of a voxel: the 6 faces, the 12 edges, the 8 corners.
+constexpr std::array<std::array<int, 3>, 26> neighbourOffsets() {
+  std::array<std::array<int, 3>, 26> out{};
+  int n = 0;
+  for (int shell = 1; shell <= 3; ++shell) {
+    for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          if (dx * dx + dy * dy + dz * dz == shell) out[n++] = {dx, dy, dz};
+        }
+      }
+    }
+  }
+  return out;
+}
+constexpr auto kNeighbourOffsets = neighbourOffsets();
+
 // One pass over the frame's base-frame points (s.all): workspace points give unique voxels
 // (with their centroids), the others pass-through voxels or rays; then the centroid outlier
 // test, the occupied keys and the ray list. See PreprocessConfig for the semantics.
@@ -359,32 +377,38 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
 
   // Pass 2: the unique voxels, in ascending cell order (uniqueCellsAscending), then with
   // centroids the sums: every point adds to its voxel's slot, in point order (so the sums are
-  // those of a point-by-point pass), the points outside the workspace to a spare slot, so the
+  // those of a point-by-point pass), the points outside the workspace to spare slots, so the
   // loop has no branch. The cells are turned into keys in one pass afterwards.
   s.unique_cells.resize(n);
   std::uint32_t* cells = s.unique_cells.data();
   const std::size_t nu = uniqueCellsAscending(s, ws.cellCount(), n, gen);
   if (centroids) {
-    if (s.sum_x.size() < nu + 1) {
-      s.sum_x.resize(n + 1);
-      s.sum_y.resize(n + 1);
-      s.sum_z.resize(n + 1);
-      s.count.resize(n + 1);
+    // The cropped points rotate over kSpare spare slots: one slot would chain every one of
+    // them (most of a raw frame) through a store and the next load of the same address.
+    constexpr std::uint32_t kSpare = 16;
+    if (s.sum_x.size() < nu + kSpare) {
+      s.sum_x.resize(n + kSpare);
+      s.sum_y.resize(n + kSpare);
+      s.sum_z.resize(n + kSpare);
+      s.count.resize(n + kSpare);
     }
-    std::uint32_t* slot = s.slot.data();  // cellCount() + 1 entries, the last for kNoCell
-    const auto spare_cell = static_cast<std::uint32_t>(ws.cellCount());
+    std::uint32_t* slot = s.slot.data();  // cellCount() + 1 entries
+    const auto cell_count = static_cast<std::uint32_t>(ws.cellCount());
     for (std::size_t j = 0; j < nu; ++j) slot[cells[j]] = static_cast<std::uint32_t>(j);
-    slot[spare_cell] = static_cast<std::uint32_t>(nu);
+    const auto spare0 = static_cast<std::uint32_t>(nu);
     float* sx = s.sum_x.data();
     float* sy = s.sum_y.data();
     float* sz = s.sum_z.data();
     std::uint32_t* sc = s.count.data();
-    std::fill(sx, sx + nu + 1, 0.0f);
-    std::fill(sy, sy + nu + 1, 0.0f);
-    std::fill(sz, sz + nu + 1, 0.0f);
-    std::fill(sc, sc + nu + 1, 0u);
+    std::fill(sx, sx + nu + kSpare, 0.0f);
+    std::fill(sy, sy + nu + kSpare, 0.0f);
+    std::fill(sz, sz + nu + kSpare, 0.0f);
+    std::fill(sc, sc + nu + kSpare, 0u);
     for (std::size_t i = 0; i < n; ++i) {
-      const std::uint32_t j = slot[std::min(lin[i], spare_cell)];
+      const std::uint32_t cell = lin[i];
+      const std::uint32_t spare = spare0 + (static_cast<std::uint32_t>(i) & (kSpare - 1));
+      const std::uint32_t in_slot = slot[std::min(cell, cell_count)];  // loaded either way
+      const std::uint32_t j = cell < cell_count ? in_slot : spare;
       sx[j] += X[i];
       sy[j] += Y[i];
       sz[j] += Z[i];
@@ -451,24 +475,21 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       const bool interior = v.x > lo.x && v.y > lo.y && v.z > lo.z && v.x + 1 < lo.x + ws.nx() &&
                             v.y + 1 < lo.y + ws.ny() && v.z + 1 < lo.z + ws.nz();
       const auto centre = static_cast<std::ptrdiff_t>(ws.index(v));
-      for (int dz = -1; dz <= 1; ++dz) {
-        for (int dy = -1; dy <= 1; ++dy) {
-          for (int dx = -1; dx <= 1; ++dx) {
-            if (!dx && !dy && !dz) continue;
-            std::size_t idx;
-            if (interior) {
-              idx = static_cast<std::size_t>(centre + dx * sx + dy * sy + dz * sz);
-            } else {
-              const VoxelKey q{v.x + dx, v.y + dy, v.z + dz};
-              if (!ws.contains(q)) continue;
-              idx = ws.index(q);
-            }
-            if (s.occ_stamp[idx] != gen) continue;
-            const std::uint32_t m = s.slot[idx];
-            const float ex = s.sum_x[m] - px, ey = s.sum_y[m] - py, ez = s.sum_z[m] - pz;
-            d2[found++] = ex * ex + ey * ey + ez * ez;
-          }
+      // Faces, then edges, then corners: roughly nearest first, so that the insertion sort
+      // below mostly passes over the later ones (the k smallest do not depend on the order).
+      for (const auto& d : kNeighbourOffsets) {
+        std::size_t idx;
+        if (interior) {
+          idx = static_cast<std::size_t>(centre + d[0] * sx + d[1] * sy + d[2] * sz);
+        } else {
+          const VoxelKey q{v.x + d[0], v.y + d[1], v.z + d[2]};
+          if (!ws.contains(q)) continue;
+          idx = ws.index(q);
         }
+        if (s.occ_stamp[idx] != gen) continue;
+        const std::uint32_t m = s.slot[idx];
+        const float ex = s.sum_x[m] - px, ey = s.sum_y[m] - py, ez = s.sum_z[m] - pz;
+        d2[found++] = ex * ex + ey * ey + ez * ez;
       }
       const int take = std::min(found, k_nn);
       // Insertion sort: at most 26 values, and only the smallest `take` matter.
@@ -620,16 +641,18 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
     });
     flying_marked = marked.load();
   }
-  const bool by_edge = flying_marked > 0;
-  const bool keep_index = track_pixels || ray_mask || by_edge;
+  // The transform drops the marked pixels as it goes (its drop mask).
+  const std::uint8_t* drop = flying_marked > 0 ? s.flying_mask.data() : nullptr;
+  const bool keep_index = track_pixels || ray_mask;
   constexpr std::size_t kRange = 32768;
   if (tbb::this_task_arena::max_concurrency() == 1 || f.points.size() <= kRange) {
     s.all.clear();
     s.all_pixel.clear();
-    const kernels::CropStats cs =
-        kernels::transformCrop(f.points, T, range_only, s.all, keep_index ? &s.all_pixel : nullptr);
+    const kernels::CropStats cs = kernels::transformCrop(f.points, T, range_only, s.all,
+                                                         keep_index ? &s.all_pixel : nullptr, drop);
     st.non_finite = cs.non_finite;
     st.out_of_range = cs.out_of_range;
+    st.flying_pixels = cs.masked;
   } else {
     // In ranges over the threads, each into its own buffer, then joined in input order
     // (`all` is resized, not cleared, so that only its growth is zero-filled).
@@ -645,7 +668,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       s.part_pixel[q].clear();
       s.part_stats[q] =
           kernels::transformCropRange(f.points, q * kRange, (q + 1) * kRange, T, range_only,
-                                      s.part[q], keep_index ? &s.part_pixel[q] : nullptr);
+                                      s.part[q], keep_index ? &s.part_pixel[q] : nullptr, drop);
     });
     std::vector<std::size_t>& offset = s.part_offset;
     offset.assign(parts + 1, 0);
@@ -653,6 +676,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       offset[q + 1] = offset[q] + s.part[q].size();
       st.non_finite += s.part_stats[q].non_finite;
       st.out_of_range += s.part_stats[q].out_of_range;
+      st.flying_pixels += s.part_stats[q].masked;
     }
     s.all.resize(offset[parts]);
     if (keep_index) s.all_pixel.resize(offset[parts]);
@@ -668,23 +692,18 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
   }
 
   // Robot self-filter (paper III-E): the body's own points go before anything else.
-  if (ray_mask || by_edge) {
-    std::size_t kept = 0, flown = 0;
+  if (ray_mask) {
+    std::size_t kept = 0;
     for (std::size_t i = 0; i < s.all.size(); ++i) {
       const std::uint32_t in = s.all_pixel[i];
-      if (by_edge && s.flying_mask[in]) {
-        ++flown;
-        continue;
-      }
-      if (ray_mask && s.body_mask[in]) continue;
+      if (s.body_mask[in]) continue;
       s.all.x[kept] = s.all.x[i];
       s.all.y[kept] = s.all.y[i];
       s.all.z[kept] = s.all.z[i];
       s.all_pixel[kept] = s.all_pixel[i];
       ++kept;
     }
-    if (ray_mask) st.self_filtered = s.all.size() - kept - flown;
-    st.flying_pixels = flown;  // of those that passed the transform's checks
+    st.self_filtered = s.all.size() - kept;
     s.all.resize(kept);
     s.all_pixel.resize(track_pixels ? kept : 0);
   }

@@ -50,16 +50,18 @@ CropConstants makeConstants(const Eigen::Isometry3f& T, const CropParams& p) {
   return k;
 }
 
-enum class Verdict : std::uint8_t { kKept, kNonFinite, kOutOfRange, kCropped };
+enum class Verdict : std::uint8_t { kKept, kNonFinite, kOutOfRange, kMasked, kCropped };
 
 // One point, scalar. The association of every sum is fixed and shared with the SIMD path:
 // the transform is R·p + t summed as r0·x + (r1·y + (r2·z + t)), which is how PCL's
 // transformPoint (SSE2) associates it, so that a CropBox with the same pose agrees bit for
 // bit. No FMA is used anywhere (the AVX2 target does not enable it).
-inline Verdict classify(const CropConstants& k, float x, float y, float z, float q[3]) {
+inline Verdict classify(const CropConstants& k, float x, float y, float z, bool dropped,
+                        float q[3]) {
   if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) return Verdict::kNonFinite;
   const float range2 = (x * x + y * y) + z * z;
   if (!(range2 >= k.min_range2 && range2 <= k.max_range2)) return Verdict::kOutOfRange;
+  if (dropped) return Verdict::kMasked;
   for (int i = 0; i < 3; ++i) q[i] = k.r[i][0] * x + (k.r[i][1] * y + (k.r[i][2] * z + k.t[i]));
   if (k.use_sphere) {
     const float dx = q[0] - k.center[0];
@@ -86,6 +88,9 @@ inline void count(Verdict v, CropStats& s) {
     case Verdict::kOutOfRange:
       ++s.out_of_range;
       break;
+    case Verdict::kMasked:
+      ++s.masked;
+      break;
     case Verdict::kCropped:
       ++s.cropped;
       break;
@@ -105,12 +110,13 @@ struct BlockBuffers {
 
 // Scalar block kernel: the generic fallback and the tail of the SIMD kernel. Survivors are
 // written to buf from position `kept` on; returns the new survivor count.
+// `drop` (null: none) is the drop mask of these n points.
 std::size_t cropBlockScalar(const CropConstants& k, const float* x, const float* y, const float* z,
-                            std::size_t n, std::uint32_t first_index, BlockBuffers& buf,
-                            std::size_t kept, CropStats& stats) {
+                            const std::uint8_t* drop, std::size_t n, std::uint32_t first_index,
+                            BlockBuffers& buf, std::size_t kept, CropStats& stats) {
   for (std::size_t i = 0; i < n; ++i) {
     float q[3];
-    const Verdict v = classify(k, x[i], y[i], z[i], q);
+    const Verdict v = classify(k, x[i], y[i], z[i], drop != nullptr && drop[i] != 0, q);
     count(v, stats);
     if (v == Verdict::kKept) {
       buf.x[kept] = q[0];
@@ -129,7 +135,8 @@ using detail::kPermute;
 
 __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k, const float* x,
                                                           const float* y, const float* z,
-                                                          std::size_t n, std::uint32_t first_index,
+                                                          const std::uint8_t* drop, std::size_t n,
+                                                          std::uint32_t first_index,
                                                           BlockBuffers& buf, CropStats& stats) {
   const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7FFFFFFF));
   const __m256 flt_max = _mm256_set1_ps(FLT_MAX);
@@ -154,6 +161,7 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
   std::size_t kept = 0;
   std::size_t non_finite = 0;
   std::size_t out_of_range = 0;
+  std::size_t masked = 0;
   std::size_t cropped = 0;
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -196,12 +204,20 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
       }
     }
     const unsigned range_bits = static_cast<unsigned>(_mm256_movemask_ps(in_range));
-    const unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
-    const unsigned keep_bits = finite_bits & range_bits & inside_bits;
+    unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
+    unsigned pass_bits = finite_bits & range_bits;
     non_finite += static_cast<std::size_t>(__builtin_popcount(~finite_bits & 0xFFu));
     out_of_range += static_cast<std::size_t>(__builtin_popcount(finite_bits & ~range_bits & 0xFFu));
-    cropped += static_cast<std::size_t>(
-        __builtin_popcount(finite_bits & range_bits & ~inside_bits & 0xFFu));
+    if (drop != nullptr) {  // eight mask bytes → one bit per lane
+      const __m256i m =
+          _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(drop + i)));
+      const unsigned drop_bits = static_cast<unsigned>(
+          _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(m, _mm256_setzero_si256()))));
+      masked += static_cast<std::size_t>(__builtin_popcount(pass_bits & drop_bits));
+      pass_bits &= ~drop_bits;
+    }
+    const unsigned keep_bits = pass_bits & inside_bits;
+    cropped += static_cast<std::size_t>(__builtin_popcount(pass_bits & ~inside_bits & 0xFFu));
 
     const __m256i perm =
         _mm256_load_si256(reinterpret_cast<const __m256i*>(kPermute.lanes[keep_bits]));
@@ -217,9 +233,10 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
   stats.kept += kept;
   stats.non_finite += non_finite;
   stats.out_of_range += out_of_range;
+  stats.masked += masked;
   stats.cropped += cropped;
-  return cropBlockScalar(k, x + i, y + i, z + i, n - i, first_index + static_cast<std::uint32_t>(i),
-                         buf, kept, stats);
+  return cropBlockScalar(k, x + i, y + i, z + i, drop != nullptr ? drop + i : nullptr, n - i,
+                         first_index + static_cast<std::uint32_t>(i), buf, kept, stats);
 }
 
 __attribute__((target("avx2"))) void computeKeysAvx2(const float* c, std::size_t n,
@@ -252,7 +269,8 @@ inline std::int32_t keyOf(float c, double inv_resolution) {
 
 CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_t end,
                               const Eigen::Isometry3f& T_base_cam, const CropParams& params,
-                              PointsSoA& out, std::vector<std::uint32_t>* kept_index, bool simd) {
+                              PointsSoA& out, std::vector<std::uint32_t>* kept_index,
+                              const std::uint8_t* drop, bool simd) {
   const CropConstants k = makeConstants(T_base_cam, params);
   end = std::min(end, in.size());
   begin = std::min(begin, end);
@@ -276,13 +294,14 @@ CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_
     const float* x = in.x.data() + first;
     const float* y = in.y.data() + first;
     const float* z = in.z.data() + first;
+    const std::uint8_t* d = drop != nullptr ? drop + first : nullptr;
     std::size_t kept;
 #ifdef DANGERMAP_X86
-    kept = simd ? cropBlockAvx2(k, x, y, z, m, first_index, buf, stats)
-                : cropBlockScalar(k, x, y, z, m, first_index, buf, 0, stats);
+    kept = simd ? cropBlockAvx2(k, x, y, z, d, m, first_index, buf, stats)
+                : cropBlockScalar(k, x, y, z, d, m, first_index, buf, 0, stats);
 #else
     (void)simd;
-    kept = cropBlockScalar(k, x, y, z, m, first_index, buf, 0, stats);
+    kept = cropBlockScalar(k, x, y, z, d, m, first_index, buf, 0, stats);
 #endif
     out.x.insert(out.x.end(), buf.x, buf.x + kept);
     out.y.insert(out.y.end(), buf.y, buf.y + kept);
@@ -320,31 +339,35 @@ void computeKeysBlocks(const PointsSoA& points, double inv_resolution,
 
 CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                         const CropParams& params, PointsSoA& out,
-                        std::vector<std::uint32_t>* kept_index) noexcept {
-  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, haveAvx2());
+                        std::vector<std::uint32_t>* kept_index, const std::uint8_t* drop) noexcept {
+  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, drop,
+                             haveAvx2());
 }
 
 CropStats transformCropRange(const PointsSoA& in, std::size_t begin, std::size_t end,
                              const Eigen::Isometry3f& T_base_cam, const CropParams& params,
-                             PointsSoA& out, std::vector<std::uint32_t>* kept_index) noexcept {
-  return transformCropBlocks(in, begin, end, T_base_cam, params, out, kept_index, haveAvx2());
+                             PointsSoA& out, std::vector<std::uint32_t>* kept_index,
+                             const std::uint8_t* drop) noexcept {
+  return transformCropBlocks(in, begin, end, T_base_cam, params, out, kept_index, drop, haveAvx2());
 }
 
 CropStats detail::transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                         const CropParams& params, PointsSoA& out,
-                                        std::vector<std::uint32_t>* kept_index) noexcept {
-  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, false);
+                                        std::vector<std::uint32_t>* kept_index,
+                                        const std::uint8_t* drop) noexcept {
+  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, drop, false);
 }
 
 CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                  const CropParams& params, PointsSoA& out,
-                                 std::vector<std::uint32_t>* kept_index) noexcept {
+                                 std::vector<std::uint32_t>* kept_index,
+                                 const std::uint8_t* drop) noexcept {
   const CropConstants k = makeConstants(T_base_cam, params);
   CropStats stats;
   stats.input = in.size();
   for (std::size_t i = 0; i < in.size(); ++i) {
     float q[3];
-    const Verdict v = classify(k, in.x[i], in.y[i], in.z[i], q);
+    const Verdict v = classify(k, in.x[i], in.y[i], in.z[i], drop != nullptr && drop[i] != 0, q);
     count(v, stats);
     if (v != Verdict::kKept) continue;
     out.push_back(q[0], q[1], q[2]);

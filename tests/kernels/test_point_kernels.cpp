@@ -103,20 +103,22 @@ void expectSameStats(const CropStats& a, const CropStats& b) {
   EXPECT_EQ(a.input, b.input);
   EXPECT_EQ(a.non_finite, b.non_finite);
   EXPECT_EQ(a.out_of_range, b.out_of_range);
+  EXPECT_EQ(a.masked, b.masked);
   EXPECT_EQ(a.cropped, b.cropped);
   EXPECT_EQ(a.kept, b.kept);
-  EXPECT_EQ(a.input, a.non_finite + a.out_of_range + a.cropped + a.kept);
+  EXPECT_EQ(a.input, a.non_finite + a.out_of_range + a.masked + a.cropped + a.kept);
 }
 
 // Runs both crop paths and checks they agree on everything.
 CropStats cropBothWays(const PointsSoA& in, const Eigen::Isometry3f& T, const CropParams& params,
-                       PointsSoA& out, std::vector<std::uint32_t>& index) {
+                       PointsSoA& out, std::vector<std::uint32_t>& index,
+                       const std::uint8_t* drop = nullptr) {
   PointsSoA out_ref, out_portable;
   std::vector<std::uint32_t> index_ref, index_portable;
-  const CropStats fast = transformCrop(in, T, params, out, &index);
-  const CropStats ref = transformCropReference(in, T, params, out_ref, &index_ref);
+  const CropStats fast = transformCrop(in, T, params, out, &index, drop);
+  const CropStats ref = transformCropReference(in, T, params, out_ref, &index_ref, drop);
   const CropStats portable =
-      detail::transformCropPortable(in, T, params, out_portable, &index_portable);
+      detail::transformCropPortable(in, T, params, out_portable, &index_portable, drop);
   expectSameStats(fast, ref);
   expectSameStats(portable, ref);
   expectSameCloud(out, out_ref);
@@ -199,6 +201,54 @@ TEST(TransformCropTest, RandomCloudsMatchReference) {
       cropBothWays(in, T, params, out, index);
     }
   }
+}
+
+// The drop mask: a masked point that passes the finite and range checks is counted as
+// masked, never kept; the others are classified as without the mask.
+TEST(TransformCropTest, DropMaskRemovesMarkedPointsOnEveryPath) {
+  PointsSoA in = randomCloud(10007, 2.5f, 21);
+  addNonFinite(in, 200, 23);
+  const Eigen::Isometry3f T = somePose(0.3f, {1.0f, 0.2f, 0.1f}, {0.1f, -0.2f, 0.4f});
+  CropParams params;
+  params.radius_m = 1.5f;
+  params.max_range_m = 3.5f;
+  std::mt19937 rng(5);
+  std::vector<std::uint8_t> drop(in.size(), 0);
+  // Runs of marks and single marks, with byte values other than 1.
+  for (std::size_t i = 0; i < drop.size(); ++i) {
+    if (rng() % 7 == 0) drop[i] = static_cast<std::uint8_t>(1 + rng() % 255);
+  }
+  std::fill(drop.begin() + 3000, drop.begin() + 3100, std::uint8_t{1});
+  PointsSoA out;
+  std::vector<std::uint32_t> index;
+  const CropStats s = cropBothWays(in, T, params, out, index, drop.data());
+  EXPECT_GT(s.masked, 1000u);
+  for (const std::uint32_t i : index) EXPECT_EQ(drop[i], 0) << i;
+  // Without the mask, the kept points are those of the masked run plus the masked ones.
+  PointsSoA all_out;
+  std::vector<std::uint32_t> all_index;
+  const CropStats unmasked = cropBothWays(in, T, params, all_out, all_index);
+  EXPECT_EQ(unmasked.non_finite, s.non_finite);
+  EXPECT_EQ(unmasked.out_of_range, s.out_of_range);
+  std::vector<std::uint32_t> expected;
+  for (const std::uint32_t i : all_index) {
+    if (drop[i] == 0) expected.push_back(i);
+  }
+  EXPECT_EQ(index, expected);
+  // The finite, in-range points are the same; the mask only moves some of them to `masked`.
+  EXPECT_EQ(s.masked + s.cropped + s.kept, unmasked.cropped + unmasked.kept);
+  EXPECT_LT(s.cropped, unmasked.cropped);
+  // Ranges take the mask counted from the start of the input.
+  PointsSoA part;
+  std::vector<std::uint32_t> part_index;
+  const CropStats tail =
+      transformCropRange(in, 2990, in.size(), T, params, part, &part_index, drop.data());
+  std::vector<std::uint32_t> tail_expected;
+  for (const std::uint32_t i : index) {
+    if (i >= 2990) tail_expected.push_back(i);
+  }
+  EXPECT_EQ(part_index, tail_expected);
+  EXPECT_GT(tail.masked, 100u);
 }
 
 TEST(TransformCropTest, RangesConcatenateToTheWholeFrame) {

@@ -23,11 +23,12 @@ struct CropParams {
   float max_range_m = 1e9f;  ///< origin in the camera frame (inclusive; compared squared)
 };
 
-/// Counts of a crop pass. input = non_finite + out_of_range + cropped + kept.
+/// Counts of a crop pass. input = non_finite + out_of_range + masked + cropped + kept.
 struct CropStats {
   std::size_t input = 0;         ///< points offered
   std::size_t non_finite = 0;    ///< NaN or inf in any coordinate
   std::size_t out_of_range = 0;  ///< outside [min_range_m, max_range_m] from the sensor
+  std::size_t masked = 0;        ///< finite and in range, but set in the drop mask
   std::size_t cropped = 0;       ///< outside the sphere or box
   std::size_t kept = 0;          ///< written to the output
 };
@@ -39,22 +40,27 @@ struct CropStats {
 /// All arithmetic is float without FMA: |p|² = (x² + y²) + z², q = R·p + t associated as
 /// PCL's transformPoint does (r0·x + (r1·y + (r2·z + t))), |q − c|² likewise, all bounds
 /// inclusive; so a pcl::CropBox with the same pose and box keeps the same points.
+/// `drop`, when not null, holds one byte per input point: a point whose byte is non-zero is
+/// dropped after the finite and range checks and counted as `masked` (the integrator passes
+/// the flying-pixel mask here, so that no separate pass removes those points).
 CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                         const CropParams& params, PointsSoA& out,
-                        std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+                        std::vector<std::uint32_t>* kept_index = nullptr,
+                        const std::uint8_t* drop = nullptr) noexcept;
 
 /// `transformCrop` of the input points [begin, end) only (clamped to the input), with the
-/// kept indices counted from the start of `in`; `CropStats::input` is the range's size.
-/// Lets callers split one frame over threads, each range into its own output.
+/// kept indices and the drop mask counted from the start of `in`; `CropStats::input` is the
+/// range's size. Lets callers split one frame over threads, each range into its own output.
 CropStats transformCropRange(const PointsSoA& in, std::size_t begin, std::size_t end,
                              const Eigen::Isometry3f& T_base_cam, const CropParams& params,
-                             PointsSoA& out,
-                             std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+                             PointsSoA& out, std::vector<std::uint32_t>* kept_index = nullptr,
+                             const std::uint8_t* drop = nullptr) noexcept;
 
 /// Plain scalar reference of `transformCrop`; identical output.
 CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                  const CropParams& params, PointsSoA& out,
-                                 std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+                                 std::vector<std::uint32_t>* kept_index = nullptr,
+                                 const std::uint8_t* drop = nullptr) noexcept;
 
 /// Voxel keys of `points` (structure of arrays out: `kx`, `ky`, `kz` resized to the point
 /// count), with OctoMap's rounding: floor(inv_resolution · c) in double precision, equal to
@@ -73,7 +79,8 @@ namespace detail {
 /// that tests check it on any machine.
 CropStats transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                 const CropParams& params, PointsSoA& out,
-                                std::vector<std::uint32_t>* kept_index = nullptr) noexcept;
+                                std::vector<std::uint32_t>* kept_index = nullptr,
+                                const std::uint8_t* drop = nullptr) noexcept;
 
 /// `computeKeys` without the AVX2 kernel (see transformCropPortable).
 void computeKeysPortable(const PointsSoA& points, double inv_resolution,
