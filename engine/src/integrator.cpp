@@ -404,7 +404,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
     std::fill(sy, sy + nu + kSpare, 0.0f);
     std::fill(sz, sz + nu + kSpare, 0.0f);
     std::fill(sc, sc + nu + kSpare, 0u);
-    for (std::size_t i = 0; i < n; ++i) {
+    auto add = [&](std::size_t i) {
       const std::uint32_t cell = lin[i];
       const std::uint32_t spare = spare0 + (static_cast<std::uint32_t>(i) & (kSpare - 1));
       const std::uint32_t in_slot = slot[std::min(cell, cell_count)];  // loaded either way
@@ -413,7 +413,16 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
       sy[j] += Y[i];
       sz[j] += Z[i];
       sc[j] += 1;
+    };
+    // Runs of eight cropped points (kNoCell is all ones, a cell never is) are skipped whole:
+    // the background of a raw frame comes in long runs, so the test is well predicted.
+    std::size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+      const std::uint32_t* l = lin + i;
+      if ((l[0] & l[1] & l[2] & l[3] & l[4] & l[5] & l[6] & l[7]) == kernels::kNoCell) continue;
+      for (std::size_t q = 0; q < 8; ++q) add(i + q);
     }
+    for (; i < n; ++i) add(i);
   }
   // Exact mode without downsampling casts a ray to every workspace point.
   const bool point_rays = exact && !centroids && build_rays;
