@@ -297,23 +297,33 @@ int main(int argc, char** argv) {
             << worst_scan << " over " << scan_frames << " scans (0.2 m, max range 20 m)\n\n";
 
   // ---- The whole rig at raw rate with the default pipeline, one thread ------------------
-  IntegratorConfig def;
-  def.num_threads = 1;
-  Integrator integ(def);
+  // Three passes over the same frames, each into a fresh map; the median pass is the figure
+  // (one pass takes about a second, and other work on the machine moves single runs by
+  // ±15 %).
+  constexpr int kRigPasses = 3;
   std::size_t raw_points = 0;
   std::map<int, std::vector<double>> per_camera_ms, per_camera_pre, per_camera_free;
-  const auto t_rig = Clock::now();
-  const double cpu_rig0 = perf::processCpuMs();
-  for (const auto& f : all) {
-    const auto t0 = Clock::now();
-    const auto st = integ.integrate(f);
-    per_camera_ms[f.camera_id].push_back(perf::msSince(t0));
-    per_camera_pre[f.camera_id].push_back(st.preprocess_ms);
-    per_camera_free[f.camera_id].push_back(st.freespace_ms);
-    raw_points += f.points.size();
+  std::vector<double> pass_cpu_ms, pass_wall_ms;
+  for (int pass = 0; pass < kRigPasses; ++pass) {
+    IntegratorConfig def;
+    def.num_threads = 1;
+    Integrator integ(def);
+    raw_points = 0;
+    const auto t_rig = Clock::now();
+    const double cpu_rig0 = perf::processCpuMs();
+    for (const auto& f : all) {
+      const auto t0 = Clock::now();
+      const auto st = integ.integrate(f);
+      per_camera_ms[f.camera_id].push_back(perf::msSince(t0));
+      per_camera_pre[f.camera_id].push_back(st.preprocess_ms);
+      per_camera_free[f.camera_id].push_back(st.freespace_ms);
+      raw_points += f.points.size();
+    }
+    pass_wall_ms.push_back(perf::msSince(t_rig));
+    pass_cpu_ms.push_back(perf::processCpuMs() - cpu_rig0);
   }
-  const double rig_ms = perf::msSince(t_rig);
-  const double rig_cpu_ms = perf::processCpuMs() - cpu_rig0;
+  const double rig_ms = perf::median(pass_wall_ms);
+  const double rig_cpu_ms = perf::median(pass_cpu_ms);
   const double span_s = seconds;
   // The share of one core is the CPU time the integration took per second of data; the wall
   // time beside it equals it on an otherwise idle machine and grows when other work runs.
@@ -323,7 +333,10 @@ int main(int argc, char** argv) {
                "auto backend), one thread:\n  "
             << all.size() << " frames, " << raw_points / span_s / 1e6 << " M raw points/s, "
             << rig_cpu_ms << " ms of CPU for " << span_s << " s of data = " << 100.0 * core_fraction
-            << " % of one core (wall " << rig_ms << " ms, " << 100.0 * wall_fraction << " %)\n";
+            << " % of one core (wall " << rig_ms << " ms, " << 100.0 * wall_fraction
+            << " %); median of " << kRigPasses << " passes, CPU ms per pass:";
+  for (const double ms : pass_cpu_ms) std::cout << ' ' << ms;
+  std::cout << '\n';
   for (const auto& [cam, ms] : per_camera_ms) {
     std::cout << "  camera " << cam << ": median " << perf::median(ms)
               << " ms per frame (pre-processing " << perf::median(per_camera_pre[cam])
