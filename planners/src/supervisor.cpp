@@ -51,6 +51,8 @@ const char* toString(HoldReason reason) noexcept {
       return "no map";
     case HoldReason::kLostRobotState:
       return "lost robot state";
+    case HoldReason::kReflexBlocked:
+      return "reflex blocked";
   }
   return "?";
 }
@@ -455,12 +457,37 @@ struct Supervisor::Impl {
         return;
       }
     }
-    startEscape(now, why + ", escaping");
+    startEscape(now, fb, why);
   }
 
-  void startEscape(double now, std::string why) {
+  // Starts the escape if a direction is free (one escape counted); else holds, stopped.
+  void startEscape(double now, const RobotFeedback& fb, const std::string& why) {
+    aimEscape();
+    Eigen::VectorXd qd;
+    if (escape_link < 0 || escape_direction.squaredNorm() < 0.5 || !freeEscapeVelocity(fb, qd)) {
+      holdReflexBlocked(now, why + ", back-track and escape blocked, holding");
+      return;
+    }
     if (MotionRecord* m = motion()) ++m->escapes;
     escaped_m = 0.0;
+    transition(SupervisorState::kEscaping, now, why + ", escaping");
+  }
+
+  // Every motion the reflex could make is blocked: stop and stay stopped (never move blind).
+  // The reflex is evaluated again every cycle from the hold; only the hold's start is
+  // counted and logged, not each cycle that finds it still blocked.
+  void holdReflexBlocked(double now, std::string what) {
+    if (state == SupervisorState::kHolding && hold == HoldReason::kReflexBlocked) return;
+    if (MotionRecord* m = motion()) ++m->reflex_blocked;
+    if (state == SupervisorState::kHolding) {  // held for another reason: log the new one
+      events.push_back({now, state, state, what});
+    }
+    holdFor(HoldReason::kReflexBlocked, now, std::move(what));
+  }
+
+  // The escape's body point and direction from the last assessment: the body point nearest
+  // to the worst obstacle, fixed in its link.
+  void aimEscape() {
     escape_direction = assessment.escape_direction;
     escape_link = -1;
     if (assessment.worst >= 0) {
@@ -478,7 +505,31 @@ struct Supervisor::Impl {
       }
       escape_point_link = poses[static_cast<std::size_t>(escape_link)].inverse() * p;
     }
-    transition(SupervisorState::kEscaping, now, std::move(why));
+  }
+
+  // Never escape into the table, the robot itself or other voxels: straight away from the
+  // obstacle if that is free for the next stopping distance of motion, else away and up,
+  // else up. False (qd undefined) when all three are blocked.
+  bool freeEscapeVelocity(const RobotFeedback& fb, Eigen::VectorXd& qd) {
+    const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+    for (const Eigen::Vector3d& dir :
+         {escape_direction, Eigen::Vector3d((escape_direction + up).normalized()), up}) {
+      qd = escapeVelocity(model, fb.q, escape_link, escape_point_link, dir, config.escape_speed_m_s,
+                          qd_reflex);
+      // Far enough to stop in: braking from the leading joint's speed at the reflex
+      // acceleration, plus a margin for the cycle and the command's ramp.
+      const double horizon_s = maxAbs(qd) / (2.0 * config.reflex_accel_rad_s2) + 0.03;
+      bool free = true;
+      for (const double f : {0.5, 1.0}) {
+        const Eigen::VectorXd ahead = fb.q + f * horizon_s * qd;
+        if (exactChecker().check(ahead) != Contact::kNone || !selfChecker().isFree(ahead)) {
+          free = false;
+          break;
+        }
+      }
+      if (free) return true;
+    }
+    return false;
   }
 
   std::vector<Eigen::Isometry3d> poses;
@@ -514,6 +565,9 @@ struct Supervisor::Impl {
 SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
   const double dt = std::isfinite(last_tick_s) ? std::clamp(now - last_tick_s, 0.0, 0.1) : 0.0;
   last_tick_s = now;
+  if (state == SupervisorState::kHolding && hold == HoldReason::kReflexBlocked) {
+    if (MotionRecord* m = motion()) m->reflex_blocked_s += dt;  // the last cycle was held
+  }
   {
     std::lock_guard<std::mutex> lock(map_mutex);
     if (pending_map) {
@@ -582,7 +636,7 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
             map_changed = false;
             const JointPath rest(reflex_path.begin() + static_cast<std::ptrdiff_t>(reflex_index),
                                  reflex_path.end());
-            if (!pathFree(rest, fb.q)) startEscape(now, "back-track blocked, escaping");
+            if (!pathFree(rest, fb.q)) startEscape(now, fb, "back-track blocked");
           }
           break;
         default:
@@ -615,10 +669,13 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
       const bool retry =
           (hold == HoldReason::kPlannerFailed && now - hold_since >= config.hold_retry_s) ||
           (hold == HoldReason::kStaleMap && map_age <= config.map_slowdown_after_s) ||
-          hold == HoldReason::kNoMap || hold == HoldReason::kLostRobotState;
+          hold == HoldReason::kNoMap || hold == HoldReason::kLostRobotState ||
+          (hold == HoldReason::kReflexBlocked && !assessment.reflexive);
       if (retry && atRest(fb)) {
         transition(SupervisorState::kPlanning, now, std::string("retry after ") + toString(hold));
         out = planStep(now, fb);
+      } else if (hold == HoldReason::kReflexBlocked) {
+        out = stopCommand(config.reflex_accel_rad_s2);  // brakes as hard as the reflex moves
       }
       break;
     }
@@ -674,30 +731,10 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
         transition(SupervisorState::kReplanning, now, "escape done");
         break;
       }
-      // Never escape into the table, the robot itself or other voxels: straight away from
-      // the obstacle if that is free for the next 0.05 s of motion, else away and up, else up.
-      const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
       Eigen::VectorXd qd;
-      bool free = false;
-      for (const Eigen::Vector3d& dir :
-           {escape_direction, Eigen::Vector3d((escape_direction + up).normalized()), up}) {
-        qd = escapeVelocity(model, fb.q, escape_link, escape_point_link, dir,
-                            config.escape_speed_m_s, qd_reflex);
-        // Far enough to stop in: braking from the leading joint's speed at the reflex
-        // acceleration, plus a margin for the cycle and the command's ramp.
-        const double horizon_s = maxAbs(qd) / (2.0 * config.reflex_accel_rad_s2) + 0.03;
-        free = true;
-        for (const double f : {0.5, 1.0}) {
-          const Eigen::VectorXd ahead = fb.q + f * horizon_s * qd;
-          if (exactChecker().check(ahead) != Contact::kNone || !selfChecker().isFree(ahead)) {
-            free = false;
-            break;
-          }
-        }
-        if (free) break;
-      }
-      if (!free) {
-        transition(SupervisorState::kReplanning, now, "escape blocked");
+      if (!freeEscapeVelocity(fb, qd)) {
+        holdReflexBlocked(now, "escape blocked, holding");
+        out = stopCommand(config.reflex_accel_rad_s2);
         break;
       }
       escaped_m += config.escape_speed_m_s * dt;

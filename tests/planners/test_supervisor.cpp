@@ -458,6 +458,62 @@ TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
   EXPECT_GT(sup.lastAssessment().min_distance_m, before + 0.05);
 }
 
+TEST_F(SupervisorTest, ABlockedReflexHoldsStoppedWithoutCountingACycleAsAMove) {
+  SupervisorConfig c = reflexOnly();
+  // A guard wide enough that the slab below, beside the tool, keeps the arm reflexive at rest.
+  c.reflex_monitor.guard_distance_m = 0.12;
+  Supervisor sup(model_, c);
+  const Eigen::Vector3d tool = startMoving(sup);
+  const Eigen::Vector3d out = outward(tool);
+  // A box round the tool: the back-track and every escape direction run through it.
+  const auto cage =
+      boxKeys(tool - Eigen::Vector3d::Constant(0.15), tool + Eigen::Vector3d::Constant(0.15));
+  // Later only a slab outside the tool: still within the guard, and moving away from it is free.
+  const Eigen::Vector3d slab_centre = tool + 0.16 * out;
+  const auto slab = boxKeys(slab_centre - Eigen::Vector3d::Constant(0.05),
+                            slab_centre + Eigen::Vector3d::Constant(0.05));
+  bool freed = false;
+  const auto occupied = [&](double) { return freed ? slab : cage; };
+  next_map_ = t_;
+  run(sup, t_ + 0.2, true, occupied, [&] { return sup.state() == SupervisorState::kHolding; });
+  ASSERT_EQ(sup.state(), SupervisorState::kHolding);
+  ASSERT_EQ(sup.holdReason(), HoldReason::kReflexBlocked);
+  const double held_from = t_;
+  // Held for 0.4 s (200 cycles), re-evaluating every cycle: a stop on every one, the arm at
+  // rest once it has braked, and one blocked hold, not a move per cycle.
+  int moving_commands = 0;
+  double max_speed_after_braking = 0.0;
+  run(sup, held_from + 0.4, true, occupied, [&] {
+    if (!last_.stop) ++moving_commands;
+    if (t_ - held_from > 0.15) {
+      max_speed_after_braking = std::max(max_speed_after_braking, arm_.qd.cwiseAbs().maxCoeff());
+    }
+    return false;
+  });
+  EXPECT_EQ(sup.state(), SupervisorState::kHolding);
+  EXPECT_EQ(sup.holdReason(), HoldReason::kReflexBlocked);
+  EXPECT_EQ(moving_commands, 0);
+  EXPECT_EQ(max_speed_after_braking, 0.0);
+  const MotionRecord& m = sup.motions()[0];
+  EXPECT_EQ(m.reflex_activations, 1);
+  EXPECT_EQ(m.reflex_blocked, 1);
+  EXPECT_EQ(m.escapes, 0);
+  EXPECT_EQ(m.backtracks, 0);
+  EXPECT_NEAR(m.reflex_blocked_s, t_ - held_from, 2 * kDt);
+  // A direction comes free: one escape starts and the arm moves away from the slab.
+  freed = true;
+  const Eigen::VectorXd q_held = arm_.q;
+  run(sup, t_ + 0.2, true, occupied, [&] { return sup.state() == SupervisorState::kEscaping; });
+  ASSERT_EQ(sup.state(), SupervisorState::kEscaping);
+  const double d_escape = sup.lastAssessment().min_distance_m;
+  run(sup, t_ + 0.1, true, occupied, [] { return false; });
+  EXPECT_EQ(sup.motions()[0].escapes, 1);
+  EXPECT_EQ(sup.motions()[0].backtracks, 0);
+  EXPECT_EQ(sup.motions()[0].reflex_blocked, 1);
+  EXPECT_GT((arm_.q - q_held).cwiseAbs().maxCoeff(), 0.01);
+  EXPECT_GT(sup.lastAssessment().min_distance_m, d_escape);
+}
+
 TEST_F(SupervisorTest, ThreadedPlanningHoldsTheArmUntilThePathArrivesThenReachesTheGoal) {
   SupervisorConfig c = config();
   c.threaded_planning = true;

@@ -14,7 +14,13 @@
 ///                   holding ──────┘  │ done
 ///        (retry every hold_retry_s)  │
 ///     executing/planning/replanning/holding ──D_risk ≥ T──▶ back-tracking (stretch free)
-///                                                       └─▶ escaping     (otherwise)
+///                                                       ├─▶ escaping     (a direction free)
+///                                                       └─▶ holding      (reflex blocked)
+///     back-tracking ──stretch blocked──▶ escaping, or holding (reflex blocked)
+///     escaping ──every direction blocked──▶ holding (reflex blocked)
+///     holding (reflex blocked): stopped at the reflex's deceleration; every cycle the
+///                        back-track and the escape are evaluated again, and the first one
+///                        that comes free starts (one move); no longer reflexive → planning
 ///     any ──no fresh robot state──▶ stopped ──state back──▶ holding
 ///     any moving state ──map older than map_slowdown_after_s──▶ slows down; older than
 ///                        map_stop_after_s──▶ holding (stale map) until a fresh map
@@ -63,6 +69,9 @@ enum class HoldReason : std::uint8_t {
   kStaleMap,        ///< no map fresher than map_stop_after_s
   kNoMap,           ///< no map received yet
   kLostRobotState,  ///< the robot state was lost (then recovered)
+  /// Reflexive, but the back-track and every escape direction are blocked: stopped, the
+  /// reflex re-evaluated every cycle; planning resumes when no longer reflexive.
+  kReflexBlocked,
 };
 const char* toString(HoldReason reason) noexcept;
 
@@ -156,8 +165,13 @@ struct MotionRecord {
   /// Reflex episodes: from the first reflexive assessment to the next one that is not (the
   /// back-tracks and escapes of one episode are counted below).
   int reflex_activations = 0;
-  int backtracks = 0;
-  int escapes = 0;
+  int backtracks = 0;  ///< back-tracks started (one per motion started)
+  int escapes = 0;     ///< escapes started (one per motion started)
+  /// Times the reflex found the back-track and every escape direction blocked and held the
+  /// arm stopped (once per hold, however many cycles it re-evaluated).
+  int reflex_blocked = 0;
+  /// Time spent so held, seconds (the supervisor's clock).
+  double reflex_blocked_s = 0.0;
   double min_obstacle_distance_m = 1e9;  ///< body to tracked obstacles, as monitored
   bool reached = false;
   /// Execution time: from the first motion to the goal, seconds (−1 while under way).
