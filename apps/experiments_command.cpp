@@ -83,6 +83,8 @@ nlohmann::json reportJson(const hw::sim::ExperimentsReport& r) {
         {"reflex_activations", e.reflex_activations},
         {"backtracks", e.backtracks},
         {"escapes", e.escapes},
+        {"reflex_blocked", e.reflex_blocked},
+        {"reflex_blocked_s", e.reflex_blocked_s},
         {"replans", e.replans},
         {"plan_failures", e.plan_failures},
         {"contacts", e.contacts},

@@ -289,6 +289,8 @@ ExperimentsReport runExperiments(const WorkcellConfig& workcell, const Experimen
       res.reflex_activations += m.reflex_activations;
       res.backtracks += m.backtracks;
       res.escapes += m.escapes;
+      res.reflex_blocked += m.reflex_blocked;
+      res.reflex_blocked_s += m.reflex_blocked_s;
       res.replans += m.replans;
       res.plan_failures += m.plan_failures;
     }
@@ -426,8 +428,13 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
       }
     }
     for (const auto& e : loop.supervisor().events()) {
-      if (e.t_s >= out.appear_s && (e.to == planners::SupervisorState::kBackTracking ||
-                                    e.to == planners::SupervisorState::kEscaping)) {
+      // A reflex that finds every motion blocked holds the arm stopped: its stop is the
+      // reflex's first command too.
+      const bool reflex_command =
+          e.to == planners::SupervisorState::kBackTracking ||
+          e.to == planners::SupervisorState::kEscaping ||
+          (e.to == planners::SupervisorState::kHolding && e.what.rfind("reflex (", 0) == 0);
+      if (e.t_s >= out.appear_s && reflex_command) {
         out.first_reflex_s = e.t_s;
         break;
       }

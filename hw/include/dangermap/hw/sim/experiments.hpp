@@ -114,9 +114,11 @@ struct ExperimentResult {
   std::vector<double> execution_s;  ///< per completed return (A→B→A), simulated
   int returns_completed = 0;
   int legs_abandoned = 0;
-  int reflex_activations = 0;
-  int backtracks = 0;
-  int escapes = 0;
+  int reflex_activations = 0;     ///< reflex episodes (`MotionRecord::reflex_activations`)
+  int backtracks = 0;             ///< back-tracks started
+  int escapes = 0;                ///< escapes started
+  int reflex_blocked = 0;         ///< holds with the back-track and every escape blocked
+  double reflex_blocked_s = 0.0;  ///< simulated seconds so held
   int replans = 0;
   int plan_failures = 0;
   std::uint64_t contacts = 0;              ///< contact onsets recorded by the controller
