@@ -142,8 +142,14 @@ std::string tableMarkdown(const hw::sim::ExperimentsReport& r) {
        << " | " << fmt(MeanStd::of(e.smoothing_s), 4) << " | " << fmt(MeanStd::of(e.execution_s), 2)
        << " | ";
     if (p) os << std::fixed << std::setprecision(2) << p->execution[0] << " ± " << p->execution[1];
-    os << " | " << e.reflex_activations << " | " << e.contacts << " | " << std::setprecision(3)
-       << e.min_separation_m << " |\n";
+    os << " | " << e.reflex_activations << " | " << e.contacts << " | ";
+    // No obstacle (direct): no separation to report (null in the JSON).
+    if (std::isfinite(e.min_separation_m)) {
+      os << std::setprecision(3) << e.min_separation_m;
+    } else {
+      os << "—";
+    }
+    os << " |\n";
   }
   return os.str();
 }

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
 
 namespace {
 
@@ -41,8 +42,21 @@ TEST(ExperimentsCommand, WritesTheTableReportAndPicture) {
     EXPECT_TRUE(e.at(k).contains("std"));
   }
   EXPECT_TRUE(e.contains("reflex_activations"));
-  EXPECT_TRUE(e.contains("min_separation_m"));
-  EXPECT_TRUE(fs::exists(dir / "report.md"));
+  EXPECT_TRUE(e.contains("reflex_blocked"));
+  EXPECT_TRUE(e.contains("reflex_blocked_s"));
+  // No obstacle, no separation: null in the JSON, a dash in the Markdown table.
+  EXPECT_TRUE(e.at("min_separation_m").is_null());
+  std::ifstream md_file(dir / "report.md");
+  ASSERT_TRUE(md_file.good());
+  std::string row;
+  for (std::string line; std::getline(md_file, line);) {
+    if (line.rfind("| direct", 0) == 0) row = line;
+  }
+  ASSERT_FALSE(row.empty());
+  EXPECT_EQ(row.find("inf"), std::string::npos) << row;
+  const std::string dash_cell = "| — |";  // the last column, min separation
+  ASSERT_GE(row.size(), dash_cell.size());
+  EXPECT_EQ(row.substr(row.size() - dash_cell.size()), dash_cell) << row;
   EXPECT_GT(fs::file_size(dir / "paths_front.png"), 1000u);
   fs::remove_all(dir);
 }
