@@ -28,6 +28,7 @@ preprocess:
     stddev_mul: 3.0                  # threshold: mean + stddev_mul * sigma
   cropped_points_clear_space: true   # rays to cropped points still clear free space
   flying_pixel_filter: true          # organised frames: drop mixed-depth (flying) pixels at edges
+  flying_pixel_filter_all_sensors: false # also structured-light and stereo frames (else ToF and unknown)
   flying_pixel_min_jump_m: 0.04      # flying pixels: least depth jump to a neighbour, m
   flying_pixel_relative_jump: 0.02   # or this fraction of the depth if larger
 integrator:

@@ -634,7 +634,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                                 s.body_mask);
   }
   // Flying pixels of organised frames are dropped with the same per-input mask.
-  const bool flying = pre.flying_pixel_filter && f.organised && f.camera.width > 0 &&
+  const bool mixes_depths = f.camera.sensor == kernels::DepthSensor::kTimeOfFlight ||
+                            f.camera.sensor == kernels::DepthSensor::kUnknown;
+  const bool flying = pre.flying_pixel_filter &&
+                      (mixes_depths || pre.flying_pixel_filter_all_sensors) && f.organised &&
+                      f.camera.width > 0 &&
                       static_cast<std::size_t>(f.camera.width) * f.camera.height == f.points.size();
   std::size_t flying_marked = 0;
   if (flying) {

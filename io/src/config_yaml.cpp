@@ -183,6 +183,7 @@ void readPreprocess(Section s, engine::PreprocessConfig& c) {
   readOutliers(s.child("outliers"), c.outliers);
   s.read("cropped_points_clear_space", c.cropped_points_clear_space);
   s.read("flying_pixel_filter", c.flying_pixel_filter);
+  s.read("flying_pixel_filter_all_sensors", c.flying_pixel_filter_all_sensors);
   s.read("flying_pixel_min_jump_m", c.flying_pixel_min_jump_m);
   s.read("flying_pixel_relative_jump", c.flying_pixel_relative_jump);
   s.finish();
@@ -298,6 +299,8 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
        "rays to cropped points still clear free space");
   line(os, 2, "flying_pixel_filter", boolean(p.flying_pixel_filter),
        "organised frames: drop mixed-depth (flying) pixels at edges");
+  line(os, 2, "flying_pixel_filter_all_sensors", boolean(p.flying_pixel_filter_all_sensors),
+       "also structured-light and stereo frames (else ToF and unknown)");
   line(os, 2, "flying_pixel_min_jump_m", number(p.flying_pixel_min_jump_m),
        "flying pixels: least depth jump to a neighbour, m");
   line(os, 2, "flying_pixel_relative_jump", number(p.flying_pixel_relative_jump),

@@ -431,6 +431,38 @@ TEST(IntegratorDefaultPipeline, CentroidOutlierTestDropsIsolatedPoints) {
   EXPECT_LT(st.outliers, st.occupied_voxels / 20 + lonely.size());
 }
 
+// The flying-pixel filter follows the sensor: time-of-flight and unknown frames are filtered,
+// structured-light and stereo frames only with flying_pixel_filter_all_sensors.
+TEST(IntegratorDefaultPipeline, FlyingPixelFilterFollowsTheSensor) {
+  Frame f = cameraFrame(0.0, 0, testing::defaultBoxes(), {1.8, 0.9, 1.2}, 200, 160);
+  // Pixels pulled 40 % nearer than the surface behind them: no neighbour within the jump.
+  std::size_t planted = 0;
+  for (std::size_t pixel = 2000; pixel < f.points.size(); pixel += 2711) {
+    if (!std::isfinite(f.points.z[pixel])) continue;
+    f.points.x[pixel] *= 0.6f;
+    f.points.y[pixel] *= 0.6f;
+    f.points.z[pixel] *= 0.6f;
+    ++planted;
+  }
+  ASSERT_GE(planted, 5u);
+  auto flyingDropped = [&](kernels::DepthSensor sensor, bool all_sensors) {
+    IntegratorConfig cfg;
+    cfg.num_threads = 1;
+    cfg.preprocess.flying_pixel_filter_all_sensors = all_sensors;
+    Integrator integ(cfg);
+    Frame g = f;
+    g.camera.sensor = sensor;
+    const auto st = integ.integrate(g);
+    EXPECT_EQ(st.status, FrameStatus::kIntegrated);
+    return st.flying_pixels;
+  };
+  EXPECT_GE(flyingDropped(kernels::DepthSensor::kTimeOfFlight, false), planted);
+  EXPECT_GE(flyingDropped(kernels::DepthSensor::kUnknown, false), planted);
+  EXPECT_EQ(flyingDropped(kernels::DepthSensor::kStructuredLight, false), 0u);
+  EXPECT_EQ(flyingDropped(kernels::DepthSensor::kStereo, false), 0u);
+  EXPECT_GE(flyingDropped(kernels::DepthSensor::kStructuredLight, true), planted);
+}
+
 // The default pipeline on organised frames clears space with every pixel (projective).
 TEST(IntegratorDefaultPipeline, MovingObstacleLeavesADecayingTrail) {
   IntegratorConfig cfg;

@@ -47,6 +47,8 @@ void expectEqualConfigs(const IntegratorConfig& a, const IntegratorConfig& b) {
   EXPECT_EQ(a.max_cameras, b.max_cameras);
   EXPECT_EQ(a.self_filter, b.self_filter);
   EXPECT_EQ(a.preprocess.flying_pixel_filter, b.preprocess.flying_pixel_filter);
+  EXPECT_EQ(a.preprocess.flying_pixel_filter_all_sensors,
+            b.preprocess.flying_pixel_filter_all_sensors);
   EXPECT_EQ(a.preprocess.flying_pixel_min_jump_m, b.preprocess.flying_pixel_min_jump_m);
   EXPECT_EQ(a.preprocess.flying_pixel_relative_jump, b.preprocess.flying_pixel_relative_jump);
   EXPECT_EQ(a.self_filter_tolerance_m, b.self_filter_tolerance_m);
@@ -76,6 +78,7 @@ IntegratorConfig nonDefaultConfig() {
   c.preprocess.outliers.stddev_mul = 1.5;
   c.preprocess.cropped_points_clear_space = false;
   c.preprocess.flying_pixel_filter = false;
+  c.preprocess.flying_pixel_filter_all_sensors = true;
   c.preprocess.flying_pixel_min_jump_m = 0.06f;
   c.preprocess.flying_pixel_relative_jump = 0.01f;
   c.ray_mode = engine::RayMode::kExact;
@@ -138,6 +141,7 @@ preprocess:
   outliers: {mean_k: 12, stddev_mul: 1.5}
   cropped_points_clear_space: false
   flying_pixel_filter: false
+  flying_pixel_filter_all_sensors: true
   flying_pixel_min_jump_m: 0.06
   flying_pixel_relative_jump: 0.01
 integrator:
@@ -252,7 +256,7 @@ TEST(ConfigYaml, ShippedDefaultFileEqualsTheDefaults) {
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_EQ(keyPaths(text.str()), keyPaths(integratorConfigToYaml(IntegratorConfig{})));
-  EXPECT_EQ(keyPaths(text.str()).size(), 35u);  // 30 fields + 5 sections
+  EXPECT_EQ(keyPaths(text.str()).size(), 36u);  // 31 fields + 5 sections
 }
 
 TEST(ConfigYaml, LoadNamesTheFile) {

@@ -404,6 +404,9 @@ void prepareFrame(const DepthCameraModel& m, const Eigen::Isometry3d& T_base_cam
   out.stamp_s = stamp_s;
   out.organised = true;
   out.camera = m.camera;
+  out.camera.sensor = m.noise.kind == DepthNoiseKind::kTimeOfFlight
+                          ? kernels::DepthSensor::kTimeOfFlight
+                          : kernels::DepthSensor::kStructuredLight;
   out.T_base_cam = T_base_cam;
   out.points.resize(static_cast<std::size_t>(m.camera.width) * m.camera.height);
 }

@@ -70,7 +70,11 @@ struct PreprocessConfig {
   /// Organised frames: drop the flying pixels (kernels/flying_pixels.hpp) before anything
   /// else. Time-of-flight cameras put them between the surfaces at every depth edge; with
   /// Eq. 1's ~21 s decay they would fill the workspace with ghost danger.
+  /// Frames of triangulating sensors (structured light, stereo) do not mix depths across an
+  /// edge and are left alone unless `flying_pixel_filter_all_sensors`; frames whose
+  /// `CameraModel::sensor` is unknown are filtered.
   bool flying_pixel_filter = true;
+  bool flying_pixel_filter_all_sensors = false;  ///< also structured-light and stereo frames
   float flying_pixel_min_jump_m = 0.04f;     ///< nearer and farther neighbours by at least this,
   float flying_pixel_relative_jump = 0.02f;  ///< or by this fraction of the depth if larger
   void validate() const;

@@ -102,15 +102,24 @@ struct PointsSoA {
 /// Pinhole camera model of a depth camera. Pixel (u, v) with depth d (metres along the
 /// optical axis, +z) is the point ((u − cx)·d/fx, (v − cy)·d/fy, d) in the camera frame
 /// (x right, y down, z forward: the ROS optical-frame convention).
+/// How a depth camera measures, which decides the artefacts its images carry.
+enum class DepthSensor : std::uint8_t {
+  kUnknown,          ///< not said (recorded clouds): treated as time of flight where it matters
+  kTimeOfFlight,     ///< Kinect V2, Azure Kinect: mixed (flying) pixels at depth edges
+  kStructuredLight,  ///< Kinect V1, RealSense F200/SR300: triangulated, no mixed pixels
+  kStereo,           ///< RealSense D4xx, ZED: triangulated, no mixed pixels
+};
+
 struct CameraModel {
-  int width = 0;              ///< pixels; 0 for an unorganised sensor
-  int height = 0;             ///< pixels
-  double fx = 0.0;            ///< focal length, pixels
-  double fy = 0.0;            ///< focal length, pixels
-  double cx = 0.0;            ///< principal point, pixels
-  double cy = 0.0;            ///< principal point, pixels
-  double min_range_m = 0.0;   ///< nearest valid depth
-  double max_range_m = 10.0;  ///< farthest valid depth
+  int width = 0;                               ///< pixels; 0 for an unorganised sensor
+  int height = 0;                              ///< pixels
+  double fx = 0.0;                             ///< focal length, pixels
+  double fy = 0.0;                             ///< focal length, pixels
+  double cx = 0.0;                             ///< principal point, pixels
+  double cy = 0.0;                             ///< principal point, pixels
+  double min_range_m = 0.0;                    ///< nearest valid depth
+  double max_range_m = 10.0;                   ///< farthest valid depth
+  DepthSensor sensor = DepthSensor::kUnknown;  ///< how the depth is measured
 };
 
 /// One sensor frame. Points are in the camera frame; `T_base_cam` maps them into the robot
