@@ -378,7 +378,7 @@ void fusedVoxelize(const IntegratorConfig& cfg, Integrator::Scratch& s, const Wo
   // Pass 2: the unique voxels, in ascending cell order (uniqueCellsAscending), then with
   // centroids the sums: every point adds to its voxel's slot, in point order (so the sums are
   // those of a point-by-point pass), the points outside the workspace to spare slots, so the
-  // loop has no branch. The cells are turned into keys in one pass afterwards.
+  // per-point step has no branch. The cells are turned into keys in one pass afterwards.
   s.unique_cells.resize(n);
   std::uint32_t* cells = s.unique_cells.data();
   const std::size_t nu = uniqueCellsAscending(s, ws.cellCount(), n, gen);
@@ -633,7 +633,8 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
     s.body_scene->maskHitPoints(f.points, f.T_base_cam, config_.self_filter_tolerance_m,
                                 s.body_mask);
   }
-  // Flying pixels of organised frames are dropped with the same per-input mask.
+  // Flying pixels of organised time-of-flight (or unknown) frames: marked per input point,
+  // then dropped by the transform below.
   const bool mixes_depths = f.camera.sensor == kernels::DepthSensor::kTimeOfFlight ||
                             f.camera.sensor == kernels::DepthSensor::kUnknown;
   const bool flying = pre.flying_pixel_filter &&

@@ -204,7 +204,7 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
       }
     }
     const unsigned range_bits = static_cast<unsigned>(_mm256_movemask_ps(in_range));
-    unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
+    const unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
     unsigned pass_bits = finite_bits & range_bits;
     non_finite += static_cast<std::size_t>(__builtin_popcount(~finite_bits & 0xFFu));
     out_of_range += static_cast<std::size_t>(__builtin_popcount(finite_bits & ~range_bits & 0xFFu));

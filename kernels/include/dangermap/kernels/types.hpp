@@ -99,9 +99,6 @@ struct PointsSoA {
   Eigen::Vector3f point(std::size_t i) const { return {x[i], y[i], z[i]}; }
 };
 
-/// Pinhole camera model of a depth camera. Pixel (u, v) with depth d (metres along the
-/// optical axis, +z) is the point ((u − cx)·d/fx, (v − cy)·d/fy, d) in the camera frame
-/// (x right, y down, z forward: the ROS optical-frame convention).
 /// How a depth camera measures, which decides the artefacts its images carry.
 enum class DepthSensor : std::uint8_t {
   kUnknown,          ///< not said (recorded clouds): treated as time of flight where it matters
@@ -110,6 +107,9 @@ enum class DepthSensor : std::uint8_t {
   kStereo,           ///< RealSense D4xx, ZED: triangulated, no mixed pixels
 };
 
+/// Pinhole camera model of a depth camera. Pixel (u, v) with depth d (metres along the
+/// optical axis, +z) is the point ((u − cx)·d/fx, (v − cy)·d/fy, d) in the camera frame
+/// (x right, y down, z forward: the ROS optical-frame convention).
 struct CameraModel {
   int width = 0;                               ///< pixels; 0 for an unorganised sensor
   int height = 0;                              ///< pixels
