@@ -166,8 +166,10 @@ double agreement(const Frame& ours_frame, const octomap::Pointcloud& cloud,
 int main(int argc, char** argv) {
   perf::Args args{argc, argv};
   if (args.has("--help")) {
-    std::cout << "compare_mapping [--seconds S] [--tiny] [--no-scans]\n"
+    std::cout << "compare_mapping [--seconds S] [--rounds N] [--tiny] [--no-scans]\n"
                  "  --seconds S  simulated seconds of the rig to use (default 4)\n"
+                 "  --rounds N   timing rounds; each ratio is the median of the per-round\n"
+                 "               ratios (default 5)\n"
                  "  --tiny       a very small run for CI (0.4 s, no scans)\n"
                  "  --no-scans   skip the liboctomap example scans\n";
     return 0;
@@ -191,31 +193,72 @@ int main(int argc, char** argv) {
   std::cout << "Kinect V2 frames: " << kv2.size() << ", " << (kv2.empty() ? 0 : pts / kv2.size())
             << " points per frame after the 1.5 m crop (of " << 512 * 424 << ")\n\n";
 
-  // ---- Timing: OctoMap vs dangermap, one thread -----------------------------------------
-  const Timing oct_exact = timeOctomap(kv2, false);
-  const Timing oct_disc = timeOctomap(kv2, true);
-  struct Row {
-    std::string name;
-    Timing t;
-  };
-  std::vector<Row> rows;
+  // ---- Timing: OctoMap vs dangermap, in rounds ------------------------------------------
+  // This machine's speed drifts by up to 40 % within seconds, so every ratio is taken between
+  // passes run next to each other: each round times OctoMap, then dangermap on one thread,
+  // then on two threads, over all the frames (each pass into a fresh map), once for each
+  // ray mode, then dangermap's other backends. A ratio is computed per round; the figure is
+  // the median over the rounds, and every round's value is printed.
+  const int rounds = tiny ? 1 : std::max(1, int(args.number("--rounds", 5)));
+  std::vector<double> r_speedup_disc, r_speedup_exact, r_scaling, r_scaling_exact,
+      r_speedup_disc_same;
+  std::map<std::string, std::vector<Timing>> per_round;
+  Timing oct_exact, oct_disc, disc2, exact2;
   std::map<std::string, Timing> ours;
-  for (RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
-    for (FreeSpaceBackend b : {FreeSpaceBackend::kAuto, FreeSpaceBackend::kDda,
-                               FreeSpaceBackend::kEmbree, FreeSpaceBackend::kProjective}) {
-      if (b == FreeSpaceBackend::kProjective && mode == RayMode::kDiscretized) continue;
-      const Timing t = timeDangermap(kv2, mode, b, 1);
-      const std::string name = std::string(engine::toString(mode)) + "/" + engine::toString(b);
-      ours[name] = t;
+  for (int r = 0; r < rounds; ++r) {
+    std::cerr << "timing round " << r + 1 << " of " << rounds << "...\n";
+    const Timing od = timeOctomap(kv2, true);
+    const Timing d1 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 1);
+    const Timing d2 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 2);
+    const Timing oe = timeOctomap(kv2, false);
+    const Timing e1 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 1);
+    const Timing e2 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 2);
+    per_round["octomap/discretized"].push_back(od);
+    per_round["octomap/exact"].push_back(oe);
+    per_round["discretized/auto"].push_back(d1);
+    per_round["exact/auto"].push_back(e1);
+    per_round["discretized/auto 2 threads"].push_back(d2);
+    per_round["exact/auto 2 threads"].push_back(e2);
+    std::map<std::string, Timing> others;
+    for (RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
+      for (FreeSpaceBackend b :
+           {FreeSpaceBackend::kDda, FreeSpaceBackend::kEmbree, FreeSpaceBackend::kProjective}) {
+        if (b == FreeSpaceBackend::kProjective && mode == RayMode::kDiscretized) continue;
+        const std::string name = std::string(engine::toString(mode)) + "/" + engine::toString(b);
+        others[name] = timeDangermap(kv2, mode, b, 1);
+        per_round[name].push_back(others[name]);
+      }
     }
+    r_speedup_disc.push_back(od.median_ms / d1.median_ms);
+    r_speedup_exact.push_back(oe.median_ms / e1.median_ms);
+    r_scaling.push_back(d1.median_ms / d2.median_ms);
+    r_scaling_exact.push_back(e1.median_ms / e2.median_ms);
+    // The same free-space semantics as OctoMap's discretize=true (one ray per endpoint
+    // voxel): the faster of the DDA and Embree backends.
+    r_speedup_disc_same.push_back(od.median_ms / std::min(others["discretized/dda"].median_ms,
+                                                          others["discretized/embree"].median_ms));
+  }
+  // The table shows, per configuration, the round with the median per-frame time.
+  auto medianRound = [&](const std::string& name) {
+    std::vector<Timing> v = per_round[name];
+    std::sort(v.begin(), v.end(),
+              [](const Timing& a, const Timing& b) { return a.median_ms < b.median_ms; });
+    return v[v.size() / 2];
+  };
+  oct_disc = medianRound("octomap/discretized");
+  oct_exact = medianRound("octomap/exact");
+  disc2 = medianRound("discretized/auto 2 threads");
+  exact2 = medianRound("exact/auto 2 threads");
+  for (const auto& [name, v] : per_round) {
+    if (name.rfind("octomap/", 0) == 0 || name.find("2 threads") != std::string::npos) continue;
+    ours[name] = medianRound(name);
   }
   const Timing disc1 = ours["discretized/auto"];
   const Timing exact1 = ours["exact/auto"];
-  const Timing disc2 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 2);
-  const Timing exact2 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 2);
 
   std::cout << std::fixed << std::setprecision(3);
-  std::cout << "Per Kinect V2 frame, 5 cm, free space + decay, median (p90) ms\n";
+  std::cout << "Per Kinect V2 frame, 5 cm, free space + decay, median (p90) ms, the median of "
+            << rounds << " rounds\n";
   std::cout << "  OctoMap insertPointCloud discretize=false   " << oct_exact.median_ms << " ("
             << oct_exact.p90_ms << ")\n";
   std::cout << "  OctoMap insertPointCloud discretize=true    " << oct_disc.median_ms << " ("
@@ -229,15 +272,22 @@ int main(int argc, char** argv) {
   for (const auto& [name, t] : ours) printRow(name, "1 thread  ", t);
   printRow("discretized/auto", "2 threads ", disc2);
   printRow("exact/auto", "2 threads ", exact2);
-  const double speedup_disc = oct_disc.median_ms / disc1.median_ms;
-  // The same free-space semantics as OctoMap's discretize=true (one ray per endpoint voxel):
-  // the faster of the DDA and Embree backends.
-  const double disc_same_ms =
-      std::min(ours["discretized/dda"].median_ms, ours["discretized/embree"].median_ms);
-  const double speedup_disc_same = oct_disc.median_ms / disc_same_ms;
-  const double speedup_exact = oct_exact.median_ms / exact1.median_ms;
-  const double scaling = disc1.median_ms / disc2.median_ms;
-  const double scaling_exact = exact1.median_ms / exact2.median_ms;
+  auto printRounds = [](const char* label, const std::vector<double>& v) {
+    std::cout << "  " << std::left << std::setw(36) << label << std::right;
+    for (double x : v) std::cout << " " << std::setw(7) << x;
+    std::cout << "   median " << perf::median(v) << "\n";
+  };
+  std::cout << "  per round (each ratio between passes run one after the other):\n";
+  printRounds("speedup discretized (auto backend)", r_speedup_disc);
+  printRounds("speedup discretized, one ray/voxel", r_speedup_disc_same);
+  printRounds("speedup exact", r_speedup_exact);
+  printRounds("two-thread scaling discretized", r_scaling);
+  printRounds("two-thread scaling exact", r_scaling_exact);
+  const double speedup_disc = perf::median(r_speedup_disc);
+  const double speedup_disc_same = perf::median(r_speedup_disc_same);
+  const double speedup_exact = perf::median(r_speedup_exact);
+  const double scaling = perf::median(r_scaling);
+  const double scaling_exact = perf::median(r_scaling_exact);
   const double points_per_s =
       kv2.empty() ? 0 : (pts / double(kv2.size())) / (disc1.median_ms * 1e-3);
   std::cout << "  speedup discretized " << speedup_disc << "x (auto backend " << disc1.backend
@@ -392,6 +442,12 @@ int main(int argc, char** argv) {
   out["rig_core_fraction"] = core_fraction;
   out["rig_wall_fraction"] = wall_fraction;
   out["thread_scaling_rig_batches"] = rig_scaling;
+  out["rounds"] = rounds;
+  out["per_round"] = {{"speedup_discretized", r_speedup_disc},
+                      {"speedup_discretized_same_rays", r_speedup_disc_same},
+                      {"speedup_exact", r_speedup_exact},
+                      {"thread_scaling", r_scaling},
+                      {"thread_scaling_exact", r_scaling_exact}};
   out["memory_ratio"] = double(disc1.memory_bytes) / double(oct_disc.memory_bytes);
   std::cout << out.dump() << std::endl;
   return 0;
