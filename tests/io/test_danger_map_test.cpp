@@ -67,6 +67,25 @@ TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
                Error);
 }
 
+// The arm starts at its rest pose, 0.5 m out, and reaches the inner circle about 1 s after
+// the script starts running it (the 0.5 s approach is too short for the move from rest).
+// Until the tool is on the circle the object's sweep is the lead-in, not the inner ring.
+TEST(DangerMapTest, TheLeadInFromTheRestPoseMarksNoRing) {
+  const auto scenario =
+      io::loadScenario((io::test::sourceDir() / "config/scenarios/danger_map_test.yaml").string());
+  const auto workcell = io::loadWorkcellConfig(scenario.workcell_path);
+  hw::sim::DangerMapTestConfig cfg;
+  const auto early = hw::sim::runDangerMapTest(workcell, scenario, cfg, 1, 1.2);
+  ASSERT_EQ(early.rings.size(), 3u);
+  EXPECT_EQ(early.rings[0].voxels, 0u);  // still on its way: no voxel is the inner ring's
+  EXPECT_GT(early.off_path.voxels + early.shared.voxels, 0u);  // but the object was mapped
+  const auto later = hw::sim::runDangerMapTest(workcell, scenario, cfg, 1, 3.0);
+  EXPECT_GT(later.rings[0].voxels, 10u);  // on the circle from about 1.5 s
+  hw::sim::DangerMapTestConfig bad = cfg;
+  bad.on_circle_tolerance_m = 0.0;
+  EXPECT_THROW(hw::sim::runDangerMapTest(workcell, scenario, bad, 1, 0.5), Error);
+}
+
 TEST(PngImage, RoundTripAndErrors) {
   io::RgbImage img(7, 5, 10, 20, 30);
   img.set(3, 2, 200, 100, 50);

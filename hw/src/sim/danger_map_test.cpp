@@ -51,9 +51,21 @@ bool boxOverlapsCube(const Eigen::Matrix3d& R, const Eigen::Vector3d& c, const E
   return true;
 }
 
-/// Which part of the script runs at `t_s`: 1 << ring for the circle of a ring, the
-/// transfer bit for the approach moves and anything else.
-std::uint8_t phaseAt(const Workcell& wc, const std::vector<int>& ring_of_segment, double t_s) {
+/// Distance of `p` from the circle of `seg` (a kCircle segment).
+double distanceFromCircle(const MotionSegment& seg, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d n = seg.normal_base.normalized();
+  const Eigen::Vector3d d = p - seg.centre_base;
+  const double along = d.dot(n);
+  const double radial = (d - along * n).norm();
+  return std::hypot(along, radial - seg.radius_m);
+}
+
+/// Which part of the script runs at `t_s`: 1 << ring for the circle of a ring while the tool
+/// is within `tolerance_m` of that circle, the transfer bit for the approach moves, for a
+/// tool still on its way to the circle (the arm lags its reference at the start, most of
+/// all on the first circle, which starts from the rest pose), and anything else.
+std::uint8_t phaseAt(const Workcell& wc, const std::vector<int>& ring_of_segment, double t_s,
+                     double tolerance_m) {
   const auto& segments = wc.scenario().motion.segments;
   const auto& starts = wc.motion().segmentStarts();
   const auto it = std::upper_bound(starts.begin(), starts.end(), t_s);
@@ -65,6 +77,10 @@ std::uint8_t phaseAt(const Workcell& wc, const std::vector<int>& ring_of_segment
   const double circle_start = starts[executed] + seg.approach_s;
   const double circle_end = circle_start + seg.turns * seg.period_s;
   if (t_s < circle_start || t_s >= circle_end) return kTransferBit;
+  const Joint6 q = wc.jointStateAt(t_s);
+  const Eigen::Vector3d tool =
+      wc.robot().toolPose(Eigen::Map<const Eigen::VectorXd>(q.data(), 6)).translation();
+  if (distanceFromCircle(seg, tool) > tolerance_m) return kTransferBit;
   return static_cast<std::uint8_t>(1u << ring_of_segment[i]);
 }
 
@@ -94,6 +110,10 @@ void DangerMapTestConfig::validate() const {
   if (ring_radii_m.size() != 3 || !(ring_radii_m[0] > 0.0) ||
       !(ring_radii_m[0] < ring_radii_m[1] && ring_radii_m[1] < ring_radii_m[2])) {
     throw makeError("DangerMapTestConfig: ring_radii_m must be three ascending positive radii");
+  }
+  if (!(on_circle_tolerance_m > 0.0) || !std::isfinite(on_circle_tolerance_m)) {
+    throw makeError("DangerMapTestConfig: on_circle_tolerance_m must be > 0, got ",
+                    on_circle_tolerance_m);
   }
   if (!(ring_half_width_m > 0.0)) {
     throw makeError("DangerMapTestConfig: ring_half_width_m must be > 0, got ", ring_half_width_m);
@@ -135,11 +155,16 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
   }
   std::unordered_map<VoxelKey, std::uint8_t, kernels::VoxelKeyHash> footprint;
   std::vector<std::array<Eigen::Vector3d, 8>> last_corners;
+  bool lead_in_done = false;
   const double res_m = config.integrator.map.resolution_m;
   // Marks the voxels the attached boxes overlap at `t`, each box grown by the largest
   // distance a corner moved since the last step (so the sweep in between is covered).
   const auto markFootprint = [&](double t) {
-    const std::uint8_t phase = phaseAt(wc, ring_of_segment, t);
+    const std::uint8_t phase = phaseAt(wc, ring_of_segment, t, config.on_circle_tolerance_m);
+    // The lead-in, from the rest pose until the tool first runs on a circle, happens once and
+    // is not one of the test's motions: it is not marked (a voxel it crossed belongs to the
+    // circles that sweep it later).
+    if (!lead_in_done && phase != kTransferBit) lead_in_done = true;
     std::size_t b = 0;
     for (const ObstacleTruth& o : wc.groundTruthAt(t)) {
       if (!o.attached) continue;
@@ -161,6 +186,7 @@ DangerMapTestResult runDangerMapTest(const WorkcellConfig& workcell_config, Scen
       }
       last_corners[b] = corners;
       ++b;
+      if (!lead_in_done) continue;
       const Eigen::Vector3d h = 0.5 * o.size_m + Eigen::Vector3d::Constant(moved);
       const Eigen::Vector3d reach = R.cwiseAbs() * h;
       const VoxelKey lo = kernels::pointToKey(c - reach, 1.0 / res_m);

@@ -22,8 +22,10 @@ namespace dangermap::hw::sim {
 /// Which voxels make up a ring (the area one of the three paths marks).
 enum class RingMembership {
   /// The voxels the carried object (its box, swept between the workcell steps) overlapped
-  /// while running that path's circle, and at no other time: not on another circle, not
-  /// on the transfers between circles. The paper's three areas are the three paths'
+  /// while running that path's circle (the tool within `on_circle_tolerance_m` of it), and
+  /// at no other time: not on another circle, not on the transfers between circles. The
+  /// lead-in (from the rest pose until the tool first runs on a circle) is not marked. The paper's
+  /// three areas are the three paths'
   /// sweeps; a voxel swept twice gets cost from both and belongs to no single area.
   /// Voxels swept more than once are reported as `shared`, voxels never swept (the arm's
   /// own surface where noise carries it out of the self-filter, ghost pixels) as
@@ -46,6 +48,10 @@ struct DangerMapTestConfig {
   double step_s = 1.0 / 30.0;  ///< the workcell is advanced (and frames integrated) in steps
   /// How voxels are assigned to the rings (see RingMembership).
   RingMembership membership = RingMembership::kSweptFootprint;
+  /// kSweptFootprint: the object sweeps a ring only while the tool is within this distance
+  /// (metres) of that path's circle; before that (the arm catching up with its reference at
+  /// the start of a circle) it counts as a transfer.
+  double on_circle_tolerance_m = 0.01;
   /// The path radii (metres, ascending: inner, middle, outer), for kNearestRadius and the
   /// picture. kNearestRadius: a voxel belongs to the ring whose radius is nearest to the
   /// horizontal distance of its centre from `ring_centre_xy`, up to `ring_half_width_m`
