@@ -15,6 +15,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <thread>
 
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/hw/sim/rig.hpp"
@@ -161,6 +162,36 @@ double agreement(const Frame& ours_frame, const octomap::Pointcloud& cloud,
   return total > 0 ? 1.0 - d / total : 1.0;
 }
 
+// The machine's own ceiling for two threads: the best of three streaming reads of `words`
+// 32-bit words from memory on one thread, then split over two (std::thread, no TBB), as
+// GB/s. Stages that stream a frame from memory cannot scale past the ratio of the two.
+std::pair<double, double> streamingBandwidth(std::size_t words) {
+  std::vector<std::uint32_t> a(words, 1u);
+  double gbs[2] = {0.0, 0.0};
+  for (int threads = 1; threads <= 2; ++threads) {
+    for (int rep = 0; rep < 3; ++rep) {
+      std::vector<std::uint64_t> sums(threads, 0);
+      const auto t0 = Clock::now();
+      std::vector<std::thread> pool;
+      for (int t = 0; t < threads; ++t) {
+        pool.emplace_back([&, t] {
+          const std::size_t b = words / threads * t, e = words / threads * (t + 1);
+          std::uint64_t sum = 0;
+          for (std::size_t i = b; i < e; ++i) sum += a[i];
+          sums[t] = sum;
+        });
+      }
+      for (auto& th : pool) th.join();
+      const double s = perf::msSince(t0) * 1e-3;
+      std::uint64_t total = 0;
+      for (auto x : sums) total += x;
+      if (total != words) std::cerr << "streaming read: bad sum\n";
+      gbs[threads - 1] = std::max(gbs[threads - 1], double(words) * 4.0 / s * 1e-9);
+    }
+  }
+  return {gbs[0], gbs[1]};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -296,6 +327,11 @@ int main(int argc, char** argv) {
             << "x)\n";
   std::cout << "  memory: dangermap " << disc1.memory_bytes / 1024 << " KiB, OctoMap "
             << oct_disc.memory_bytes / 1024 << " KiB\n\n";
+
+  const auto [bw1, bw2] =
+      streamingBandwidth(tiny ? (std::size_t{8} << 20) : (std::size_t{64} << 20));
+  std::cout << "  machine ceiling: streaming read from memory " << bw1 << " GB/s on one thread, "
+            << bw2 << " GB/s on two (" << bw2 / bw1 << "x)\n\n";
 
   // ---- Agreement with OctoMap's computeUpdate ------------------------------------------
   double worst_disc = 1.0, worst_exact = 1.0;
@@ -443,6 +479,7 @@ int main(int argc, char** argv) {
   out["rig_wall_fraction"] = wall_fraction;
   out["thread_scaling_rig_batches"] = rig_scaling;
   out["rounds"] = rounds;
+  out["machine_stream_scaling"] = bw2 / bw1;
   out["per_round"] = {{"speedup_discretized", r_speedup_disc},
                       {"speedup_discretized_same_rays", r_speedup_disc_same},
                       {"speedup_exact", r_speedup_exact},
