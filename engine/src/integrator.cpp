@@ -156,6 +156,12 @@ struct Integrator::Scratch {
 struct Integrator::Impl {
   tbb::task_arena arena;
   std::vector<std::unique_ptr<Scratch>> scratch;  // one per frame slot of a batch
+  // Projective backend, per camera and workspace cell: the pixel whose ray last crossed that
+  // cell's voxel (kNoPixel when none has), tried before any other on the camera's next frame.
+  // A hint only orders the search (any crossing pixel decides); the answer is the same
+  // without it. Sized in the serial admission stage; read and written with relaxed atomic
+  // accesses, as two frames of one camera in a batch may use it at once.
+  std::array<std::vector<std::uint32_t>, 32> pixel_hint;
   explicit Impl(int threads) : arena(threads > 0 ? threads : tbb::task_arena::automatic) {}
   Scratch& slot(std::size_t i) {
     while (scratch.size() <= i) scratch.push_back(std::make_unique<Scratch>());
@@ -1086,6 +1092,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const Eigen::Vector3f edge_x = T_cam_base.linear().col(0) * fres;
       const Eigen::Vector3f edge_y = T_cam_base.linear().col(1) * fres;
       const Eigen::Vector3f edge_z = T_cam_base.linear().col(2) * fres;
+      // The camera's pixel hints.
+      std::vector<std::uint32_t>& hints = impl_->pixel_hint[f.camera_id];
+      std::uint32_t* hint = ws.valid() && hints.size() == ws.cellCount() ? hints.data() : nullptr;
       // Whether a ray crosses the box of costed voxel k (not occupied this frame).
       auto boxSeenFree = [&](const VoxelKey& k) {
         // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
@@ -1127,9 +1136,37 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           return segmentCrossesBox(origin, e, lo, hi) &&
                  !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
         };
-        // Most boxes that are seen free are crossed by the ray through their centre's
-        // pixel; try it before projecting the corners and scanning the footprint (any
-        // crossing pixel decides, and this one is a pixel of the image).
+        // The pixel that crossed this voxel on the camera's last frame (a still camera sees
+        // a free voxel through the same pixels frame after frame), then the pixel of the
+        // box's centre, before projecting the corners and scanning the footprint: any
+        // crossing pixel decides, and both are pixels of the image.
+        std::uint32_t* hint_slot = hint != nullptr && ws.contains(k) ? hint + ws.index(k) : nullptr;
+        auto remember = [&](std::size_t p) {
+          if (hint_slot != nullptr) {
+            __atomic_store_n(hint_slot, static_cast<std::uint32_t>(p), __ATOMIC_RELAXED);
+          }
+        };
+        if (hint_slot != nullptr) {
+          const std::uint32_t h = __atomic_load_n(hint_slot, __ATOMIC_RELAXED);
+          if (h < npx) {
+            if (crosses(h)) return true;
+            // Depth noise moves a ray's end from frame to frame: a neighbour of the pixel
+            // often crosses when it no longer does.
+            const int hu = static_cast<int>(h % static_cast<std::uint32_t>(W));
+            const int hv = static_cast<int>(h / static_cast<std::uint32_t>(W));
+            for (int dv = -1; dv <= 1; ++dv) {
+              for (int du = -1; du <= 1; ++du) {
+                const int nu = hu + du, nv = hv + dv;
+                if ((du == 0 && dv == 0) || nu < 0 || nv < 0 || nu >= W || nv >= H) continue;
+                const std::size_t p = static_cast<std::size_t>(nv) * W + nu;
+                if (crosses(p)) {
+                  remember(p);
+                  return true;
+                }
+              }
+            }
+          }
+        }
         const Eigen::Vector3f qc = q0 + 0.5f * (edge_x + edge_y + edge_z);
         if (qc.z() > 1e-4f) {
           const float iz = 1.0f / qc.z();
@@ -1139,7 +1176,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           if (uc >= 0.0f && vc >= 0.0f && uc < static_cast<float>(W) &&
               vc < static_cast<float>(H)) {
             const int ui = static_cast<int>(uc + 0.5f), vi = static_cast<int>(vc + 0.5f);
-            if (ui < W && vi < H && crosses(static_cast<std::size_t>(vi) * W + ui)) return true;
+            const std::size_t pc = static_cast<std::size_t>(vi) * W + ui;
+            if (ui < W && vi < H && crosses(pc)) {
+              remember(pc);
+              return true;
+            }
           }
         }
         int u0 = 0, u1 = W - 1, v0 = 0, v1 = H - 1;
@@ -1184,6 +1225,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                 for (int v = va; v <= vb && !found; ++v) {
                   for (int uu = ua; uu <= ub; ++uu) {
                     if (crosses(static_cast<std::size_t>(v) * W + uu)) {
+                      remember(static_cast<std::size_t>(v) * W + uu);
                       found = true;
                       break;
                     }
@@ -1276,6 +1318,10 @@ std::vector<FrameStats> Integrator::integrateBatch(
     if (status == FrameStatus::kIntegrated) {
       last[f.camera_id] = f.stamp_s;
       order.push_back(i);
+      auto& hints = impl_->pixel_hint[f.camera_id];
+      if (f.organised && map_.workspace().valid() && hints.size() != map_.workspace().cellCount()) {
+        hints.assign(map_.workspace().cellCount(), kNoPixel);
+      }
     }
   }
 

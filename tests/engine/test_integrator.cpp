@@ -266,6 +266,34 @@ TEST(IntegratorBackends, ProjectiveAndEmbreeEqualDdaOnCostedVoxels) {
   EXPECT_EQ(listDifferences(costs(dda.map()), costs(emb.map()), "embree"), 0u);
 }
 
+// The projective backend tries first the pixel that crossed a voxel on the camera's last
+// frame. A camera that moves between frames (a wrist camera) makes those hints wrong; the
+// answer must still be the DDA's.
+TEST(IntegratorBackends, ProjectiveEqualsDdaWhenTheCameraMoves) {
+  // Exact mode: the projective backend casts a ray per pixel in either mode (the DDA per
+  // endpoint voxel in discretized mode).
+  Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+  Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
+  std::size_t free_total = 0;
+  for (int i = 0; i < 8; ++i) {
+    auto boxes = testing::defaultBoxes();
+    const double y = -0.6 + 0.15 * i;
+    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
+    // Still for three frames (the hints hold), then a new viewpoint every frame.
+    const double a = i < 3 ? 0.0 : 0.25 * (i - 2);
+    const Eigen::Vector3d eye(1.9 * std::cos(a) - 0.8 * std::sin(a),
+                              1.9 * std::sin(a) + 0.8 * std::cos(a), 1.2 + 0.05 * i);
+    const Frame f = cameraFrame(0.1 * i, 0, boxes, eye, 200, 160);
+    const auto sa = dda.integrate(f);
+    const auto sb = proj.integrate(f);
+    ASSERT_EQ(sb.backend, FreeSpaceBackend::kProjective);
+    EXPECT_EQ(sa.observed_free, sb.observed_free) << "frame " << i;
+    free_total += sa.observed_free;
+  }
+  EXPECT_GT(free_total, 50u);
+  EXPECT_EQ(costs(dda.map()), costs(proj.map()));
+}
+
 TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
   const auto frames = movingObstacleSequence();
   auto c1 = plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda);

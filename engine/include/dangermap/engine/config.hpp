@@ -34,7 +34,10 @@ enum class FreeSpaceBackend {
   kEmbree,      ///< rays against an Embree BVH of the costed voxels (same voxels as DDA)
   kProjective,  ///< costed voxels projected into the organised depth image and tested
                 ///< against the rays of the pixels they cover: one ray per valid pixel
-                ///< (exact-mode free space) whatever the ray mode; organised frames only
+                ///< (exact-mode free space) whatever the ray mode; organised frames only.
+                ///< Keeps, per camera, the pixel that last crossed each workspace cell's
+                ///< voxel and tries it (and its 8 neighbours) first: 4 bytes per cell and
+                ///< camera, allocated on the camera's first organised frame
 };
 
 /// How the robot self-filter (Integrator::setRobotBody) decides a point is the robot's.
