@@ -12,18 +12,13 @@
 #include "dangermap/hw/sim/closed_loop.hpp"
 #include "dangermap/hw/sim/experiments.hpp"
 #include "dangermap/kernels/capsules.hpp"
+#include "hw_test_support.hpp"
 
 namespace dangermap::hw::sim {
 namespace {
 
-std::string urdfPath() {
-  const char* dir = std::getenv("DANGERMAP_SOURCE_DIR");
-  return std::string(dir ? dir : ".") + "/config/robots/ur5.urdf";
-}
-
-Eigen::VectorXd vec(const Joint6& q) {
-  return Eigen::Map<const Eigen::Matrix<double, 6, 1>>(q.data());
-}
+using hw::test::urdfPath;
+using hw::test::vec;
 
 // The paper's workcell with only its first Kinect V2.
 WorkcellConfig oneCameraCell(std::uint64_t seed) {

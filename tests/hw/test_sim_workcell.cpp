@@ -21,18 +21,13 @@
 #include "dangermap/hw/sim/scenario.hpp"
 #include "dangermap/hw/sim/workcell.hpp"
 #include "dangermap/kernels/flying_pixels.hpp"
+#include "hw_test_support.hpp"
 
 namespace dangermap::hw::sim {
 namespace {
 
-std::string urdfPath() {
-  const char* dir = std::getenv("DANGERMAP_SOURCE_DIR");
-  return std::string(dir ? dir : ".") + "/config/robots/ur5.urdf";
-}
-
-Eigen::VectorXd vec(const Joint6& q) {
-  return Eigen::Map<const Eigen::Matrix<double, 6, 1>>(q.data());
-}
+using hw::test::urdfPath;
+using hw::test::vec;
 
 Eigen::Isometry3d at(double x, double y, double z) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();

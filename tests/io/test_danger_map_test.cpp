@@ -13,11 +13,16 @@
 namespace dangermap {
 namespace {
 
-TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
-  const auto scenario =
+// The shipped scenario, its workcell and the default settings.
+class DangerMapTest : public ::testing::Test {
+ protected:
+  hw::sim::Scenario scenario =
       io::loadScenario((io::test::sourceDir() / "config/scenarios/danger_map_test.yaml").string());
-  const auto workcell = io::loadWorkcellConfig(scenario.workcell_path);
+  hw::sim::WorkcellConfig workcell = io::loadWorkcellConfig(scenario.workcell_path);
   hw::sim::DangerMapTestConfig cfg;
+};
+
+TEST_F(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
   const auto r = hw::sim::runDangerMapTest(workcell, scenario, cfg, 1, 3.0);
   EXPECT_NEAR(r.simulated_s, 3.0, 0.01);
   EXPECT_EQ(r.repetitions, 1);
@@ -70,11 +75,7 @@ TEST(DangerMapTest, ShortRunMapsTheCarriedObjectNotTheRobot) {
 // The arm starts at its rest pose, 0.5 m out, and reaches the inner circle about 1 s after
 // the script starts running it (the 0.5 s approach is too short for the move from rest).
 // Until the tool is on the circle the object's sweep is the lead-in, not the inner ring.
-TEST(DangerMapTest, TheLeadInFromTheRestPoseMarksNoRing) {
-  const auto scenario =
-      io::loadScenario((io::test::sourceDir() / "config/scenarios/danger_map_test.yaml").string());
-  const auto workcell = io::loadWorkcellConfig(scenario.workcell_path);
-  hw::sim::DangerMapTestConfig cfg;
+TEST_F(DangerMapTest, TheLeadInFromTheRestPoseMarksNoRing) {
   const auto early = hw::sim::runDangerMapTest(workcell, scenario, cfg, 1, 1.2);
   ASSERT_EQ(early.rings.size(), 3u);
   EXPECT_EQ(early.rings[0].voxels, 0u);  // still on its way: no voxel is the inner ring's
