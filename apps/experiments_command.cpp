@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -376,7 +377,8 @@ int runSimIntrusion(int argc, char** argv) {
   std::uint64_t contacts = 0;
   double min_sep = 1e9, worst_reaction = 0.0;
   int reacted = 0;
-  std::cout << "trial  appear s  clearance m  reaction ms  contacts  min separation m\n";
+  std::map<std::string, int> by_rule, by_move;
+  std::cout << "trial  appear s  clearance m  reaction ms  contacts  min separation m  reflex\n";
   for (std::size_t i = 0; i < r.trials.size(); ++i) {
     const auto& t = r.trials[i];
     contacts += t.contacts;
@@ -390,12 +392,17 @@ int runSimIntrusion(int argc, char** argv) {
                       {"first_frame_s", t.first_frame_s},
                       {"first_reflex_s", t.first_reflex_s},
                       {"reaction_s", t.reaction_s},
+                      {"reflex_rule", t.reflex_rule},
+                      {"reflex_move", t.reflex_move},
                       {"contacts", t.contacts},
                       {"min_separation_m", t.min_separation_m}});
+    if (!t.reflex_rule.empty()) ++by_rule[t.reflex_rule];
+    if (!t.reflex_move.empty()) ++by_move[t.reflex_move];
     std::cout << std::setw(5) << i << std::fixed << std::setprecision(3) << std::setw(10)
               << t.appear_s << std::setw(13) << t.appear_clearance_m << std::setw(13)
               << std::setprecision(1) << t.reaction_s * 1000.0 << std::setw(10) << t.contacts
-              << std::setw(18) << std::setprecision(3) << t.min_separation_m << "\n";
+              << std::setw(18) << std::setprecision(3) << t.min_separation_m << "  "
+              << (t.reflex_rule.empty() ? "-" : t.reflex_rule + ", " + t.reflex_move) << "\n";
   }
   const nlohmann::json j = {{"trials", trials},
                             {"contacts", contacts},
@@ -404,14 +411,20 @@ int runSimIntrusion(int argc, char** argv) {
                             {"max_reaction_s", worst_reaction},
                             {"camera_period_s", r.camera_period_s},
                             {"reaction_bar_s", r.camera_period_s + 0.005},
-                            {"reflex_check_median_us", median(r.reflex_check_us)}};
+                            {"reflex_check_median_us", median(r.reflex_check_us)},
+                            {"reflex_rules", by_rule},
+                            {"reflex_moves", by_move}};
   io::writeJsonReport(report_path, j.dump());
   std::cout << "\n"
             << reacted << " / " << r.trials.size() << " trials reacted, " << contacts
             << " contacts, min separation " << std::setprecision(3) << min_sep
             << " m, slowest reaction " << std::setprecision(1) << worst_reaction * 1000.0
             << " ms (bar: one camera period + 5 ms = " << (r.camera_period_s + 0.005) * 1000.0
-            << " ms)\nwrote " << report_path << "\n";
+            << " ms)\nfirst reflex by rule:";
+  for (const auto& [rule, n] : by_rule) std::cout << " " << rule << " " << n;
+  std::cout << "; first move:";
+  for (const auto& [move, n] : by_move) std::cout << " " << move << " " << n;
+  std::cout << "\nwrote " << report_path << "\n";
   return 0;
 }
 

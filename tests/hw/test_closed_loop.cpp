@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <string>
@@ -130,6 +131,11 @@ TEST(Intrusion, TheReflexReactsToAHandAppearingNearTheMovingArm) {
   // that plus two camera periods of the first frame that shows the hand.
   EXPECT_GT(t.reaction_s, 0.0);
   EXPECT_LT(t.reaction_s, 0.1 + 2.0 / 30.0 + 0.03);
+  // The rule and the first move are those the supervisor named.
+  const std::vector<std::string> rules{"Eq. 2", "ISO SSM", "distance guard", "new obstacle"};
+  EXPECT_NE(std::find(rules.begin(), rules.end(), t.reflex_rule), rules.end()) << t.reflex_rule;
+  const std::vector<std::string> moves{"back-track", "escape", "hold"};
+  EXPECT_NE(std::find(moves.begin(), moves.end(), t.reflex_move), moves.end()) << t.reflex_move;
   EXPECT_FALSE(r.reflex_check_us.empty());
 }
 

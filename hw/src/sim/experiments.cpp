@@ -436,6 +436,15 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
           (e.to == planners::SupervisorState::kHolding && e.what.rfind("reflex (", 0) == 0);
       if (e.t_s >= out.appear_s && reflex_command) {
         out.first_reflex_s = e.t_s;
+        // The supervisor's reason reads "reflex (<rule>): …".
+        const std::size_t open = e.what.find("reflex (");
+        const std::size_t close = e.what.find(')', open);
+        if (open != std::string::npos && close != std::string::npos) {
+          out.reflex_rule = e.what.substr(open + 8, close - open - 8);
+        }
+        out.reflex_move = e.to == planners::SupervisorState::kBackTracking ? "back-track"
+                          : e.to == planners::SupervisorState::kEscaping   ? "escape"
+                                                                           : "hold";
         break;
       }
     }

@@ -179,6 +179,10 @@ struct IntrusionTrial {
   double first_frame_s = -1.0;      ///< stamp of the first frame taken after it appeared
   double first_reflex_s = -1.0;     ///< first reflex command; −1 if none
   double reaction_s = -1.0;         ///< first_reflex_s − first_frame_s
+  /// The rule that started the first reflex ("Eq. 2", "ISO SSM", "distance guard", "new
+  /// obstacle"; empty if none) and its first move ("back-track", "escape", "hold").
+  std::string reflex_rule;
+  std::string reflex_move;
   std::uint64_t contacts = 0;
   double min_separation_m = 0.0;
 };
