@@ -1318,8 +1318,12 @@ std::vector<FrameStats> Integrator::integrateBatch(
     if (status == FrameStatus::kIntegrated) {
       last[f.camera_id] = f.stamp_s;
       order.push_back(i);
+      // Pixel hints only serve the projective backend (auto picks it for organised frames).
+      const bool projective = config_.backend == FreeSpaceBackend::kAuto ||
+                              config_.backend == FreeSpaceBackend::kProjective;
       auto& hints = impl_->pixel_hint[f.camera_id];
-      if (f.organised && map_.workspace().valid() && hints.size() != map_.workspace().cellCount()) {
+      if (projective && f.organised && map_.workspace().valid() &&
+          hints.size() != map_.workspace().cellCount()) {
         hints.assign(map_.workspace().cellCount(), kNoPixel);
       }
     }

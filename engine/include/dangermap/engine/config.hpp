@@ -37,7 +37,8 @@ enum class FreeSpaceBackend {
                 ///< (exact-mode free space) whatever the ray mode; organised frames only.
                 ///< Keeps, per camera, the pixel that last crossed each workspace cell's
                 ///< voxel and tries it (and its 8 neighbours) first: 4 bytes per cell and
-                ///< camera, allocated on the camera's first organised frame
+                ///< camera, allocated on the camera's first organised frame (with this
+                ///< backend or kAuto)
 };
 
 /// How the robot self-filter (Integrator::setRobotBody) decides a point is the robot's.
