@@ -6,6 +6,7 @@
 #include <limits>
 #include <numeric>
 #include <random>
+#include <string_view>
 
 #include "dangermap/engine/danger_map.hpp"
 #include "dangermap/error.hpp"
@@ -427,20 +428,22 @@ IntrusionReport runIntrusion(const WorkcellConfig& workcell, const IntrusionConf
         out.first_frame_s = stamp;
       }
     }
+    // A reflex's reason reads "reflex (<rule>): …" (SupervisorEvent::what).
+    constexpr std::string_view kPrefix = "reflex (";
     for (const auto& e : loop.supervisor().events()) {
       // A reflex that finds every motion blocked holds the arm stopped: its stop is the
       // reflex's first command too.
       const bool reflex_command =
           e.to == planners::SupervisorState::kBackTracking ||
           e.to == planners::SupervisorState::kEscaping ||
-          (e.to == planners::SupervisorState::kHolding && e.what.rfind("reflex (", 0) == 0);
+          (e.to == planners::SupervisorState::kHolding && e.what.rfind(kPrefix, 0) == 0);
       if (e.t_s >= out.appear_s && reflex_command) {
         out.first_reflex_s = e.t_s;
-        // The supervisor's reason reads "reflex (<rule>): …".
-        const std::size_t open = e.what.find("reflex (");
+        const std::size_t open = e.what.find(kPrefix);
         const std::size_t close = e.what.find(')', open);
         if (open != std::string::npos && close != std::string::npos) {
-          out.reflex_rule = e.what.substr(open + 8, close - open - 8);
+          const std::size_t from = open + kPrefix.size();
+          out.reflex_rule = e.what.substr(from, close - from);
         }
         out.reflex_move = e.to == planners::SupervisorState::kBackTracking ? "back-track"
                           : e.to == planners::SupervisorState::kEscaping   ? "escape"

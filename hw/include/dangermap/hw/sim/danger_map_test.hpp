@@ -24,9 +24,9 @@ enum class RingMembership {
   /// The voxels the carried object (its box, swept between the workcell steps) overlapped
   /// while running that path's circle (the tool within `on_circle_tolerance_m` of it), and
   /// at no other time: not on another circle, not on the transfers between circles. The
-  /// lead-in (from the rest pose until the tool first runs on a circle) is not marked. The paper's
-  /// three areas are the three paths'
-  /// sweeps; a voxel swept twice gets cost from both and belongs to no single area.
+  /// lead-in (from the rest pose until the tool first runs on a circle) is not marked. The
+  /// paper's three areas are the three paths' sweeps; a voxel swept twice gets cost from
+  /// both and belongs to no single area.
   /// Voxels swept more than once are reported as `shared`, voxels never swept (the arm's
   /// own surface where noise carries it out of the self-filter, ghost pixels) as
   /// `off_path`. Needs an attached box and exactly three circle segments in the script.
