@@ -83,49 +83,56 @@ double MapReader::segmentDanger(const Eigen::Vector3d& a, const Eigen::Vector3d&
 }
 
 Snapshot::Snapshot(const MapReader& state, std::uint64_t sequence)
-    : MapReader(state), sequence_(sequence) {
-  // The centres of occupiedNowKeys(), in its order: blocks in tasks of a fixed size on the
-  // calling arena's threads, joined in task order.
-  const std::uint32_t fresh = freshCameraMask(latestStamp());
-  if (fresh == 0) return;
-  std::vector<const VoxelBlock*> blocks;
-  grid_.forEachBlock([&](const VoxelBlock& b) {
-    if (b.occupied_count > 0) blocks.push_back(&b);
-  });
-  constexpr std::size_t kBlocksPerTask = 64;
-  const std::size_t tasks = (blocks.size() + kBlocksPerTask - 1) / kBlocksPerTask;
-  std::vector<std::vector<Eigen::Vector3f>> parts(tasks);
-  auto task = [&](std::size_t t) {
-    const std::size_t end = std::min(blocks.size(), (t + 1) * kBlocksPerTask);
-    for (std::size_t j = t * kBlocksPerTask; j < end; ++j) {
-      const VoxelBlock& b = *blocks[j];
-      for (int i = 0; i < kBlockVoxels; ++i) {
-        if (b.occupied_cameras[i] & fresh) {
-          parts[t].push_back(centreOf(voxelKeyOf(b.key, i)).cast<float>());
+    : MapReader(state), sequence_(sequence) {}
+
+const std::vector<Eigen::Vector3f>& Snapshot::occupiedNowCentres() const {
+  std::call_once(centres_once_, [this] {
+    // The centres of occupiedNowKeys(latestStamp()), in its order: blocks in tasks of a fixed
+    // size on the calling arena's threads, joined in task order.
+    const std::uint32_t fresh = freshCameraMask(latestStamp());
+    if (fresh == 0) return;
+    std::vector<const VoxelBlock*> blocks;
+    grid_.forEachBlock([&](const VoxelBlock& b) {
+      if (b.occupied_count > 0) blocks.push_back(&b);
+    });
+    constexpr std::size_t kBlocksPerTask = 64;
+    const std::size_t tasks = (blocks.size() + kBlocksPerTask - 1) / kBlocksPerTask;
+    std::vector<std::vector<Eigen::Vector3f>> parts(tasks);
+    auto task = [&](std::size_t t) {
+      const std::size_t end = std::min(blocks.size(), (t + 1) * kBlocksPerTask);
+      for (std::size_t j = t * kBlocksPerTask; j < end; ++j) {
+        const VoxelBlock& b = *blocks[j];
+        for (int i = 0; i < kBlockVoxels; ++i) {
+          if (b.occupied_cameras[i] & fresh) {
+            parts[t].push_back(centreOf(voxelKeyOf(b.key, i)).cast<float>());
+          }
         }
       }
+    };
+    if (tasks > 1 && tbb::this_task_arena::max_concurrency() > 1) {
+      // Isolated: a thread waiting here must not pick up an outer task that could ask this
+      // snapshot for its centres again (call_once would be re-entered on one thread).
+      tbb::this_task_arena::isolate([&] { tbb::parallel_for(std::size_t{0}, tasks, task); });
+    } else {
+      for (std::size_t t = 0; t < tasks; ++t) task(t);
     }
-  };
-  if (tasks > 1 && tbb::this_task_arena::max_concurrency() > 1) {
-    tbb::parallel_for(std::size_t{0}, tasks, task);
-  } else {
-    for (std::size_t t = 0; t < tasks; ++t) task(t);
-  }
-  std::size_t n = 0;
-  for (const auto& p : parts) n += p.size();
-  occupied_now_centres_.reserve(n);
-  for (const auto& p : parts) {
-    occupied_now_centres_.insert(occupied_now_centres_.end(), p.begin(), p.end());
-  }
+    std::size_t n = 0;
+    for (const auto& p : parts) n += p.size();
+    occupied_now_centres_.reserve(n);
+    for (const auto& p : parts) {
+      occupied_now_centres_.insert(occupied_now_centres_.end(), p.begin(), p.end());
+    }
+  });
+  return occupied_now_centres_;
 }
 
-std::pair<double, std::int64_t> Snapshot::nearestOccupiedNow(
-    const Eigen::Vector3d& p) const noexcept {
+std::pair<double, std::int64_t> Snapshot::nearestOccupiedNow(const Eigen::Vector3d& p) const {
+  const std::vector<Eigen::Vector3f>& centres = occupiedNowCentres();
   const Eigen::Vector3f q = p.cast<float>();
   float best = std::numeric_limits<float>::infinity();
   std::int64_t best_i = -1;
-  for (std::size_t i = 0; i < occupied_now_centres_.size(); ++i) {
-    const float d2 = (occupied_now_centres_[i] - q).squaredNorm();
+  for (std::size_t i = 0; i < centres.size(); ++i) {
+    const float d2 = (centres[i] - q).squaredNorm();
     if (d2 < best) {
       best = d2;
       best_i = static_cast<std::int64_t>(i);
@@ -134,16 +141,18 @@ std::pair<double, std::int64_t> Snapshot::nearestOccupiedNow(
   return {best_i < 0 ? std::numeric_limits<double>::infinity() : std::sqrt(double(best)), best_i};
 }
 
-std::pair<double, std::int64_t> Snapshot::nearestOccupiedNowToCapsule(
-    const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius) const noexcept {
+std::pair<double, std::int64_t> Snapshot::nearestOccupiedNowToCapsule(const Eigen::Vector3d& a,
+                                                                      const Eigen::Vector3d& b,
+                                                                      double radius) const {
+  const std::vector<Eigen::Vector3f>& centres = occupiedNowCentres();
   const Eigen::Vector3f fa = a.cast<float>();
   const Eigen::Vector3f ab = (b - a).cast<float>();
   const float len2 = ab.squaredNorm();
   const float inv_len2 = len2 > 0.0f ? 1.0f / len2 : 0.0f;
   float best = std::numeric_limits<float>::infinity();
   std::int64_t best_i = -1;
-  for (std::size_t i = 0; i < occupied_now_centres_.size(); ++i) {
-    const Eigen::Vector3f ap = occupied_now_centres_[i] - fa;
+  for (std::size_t i = 0; i < centres.size(); ++i) {
+    const Eigen::Vector3f ap = centres[i] - fa;
     const float t = std::clamp(ap.dot(ab) * inv_len2, 0.0f, 1.0f);
     const float d2 = (ap - t * ab).squaredNorm();
     if (d2 < best) {

@@ -410,6 +410,48 @@ TEST(IntegratorSnapshot, ReadersSeeConsistentSnapshotsDuringIntegration) {
   EXPECT_EQ(bad.load(), 0);
 }
 
+TEST(IntegratorSnapshot, OccupiedNowCentresAreGatheredOnceForConcurrentReaders) {
+  const auto frames = movingObstacleSequence();
+  auto cfg = plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda);
+  cfg.num_threads = 1;
+  Integrator integ(cfg);
+  for (const auto& f : frames) integ.integrate(f);
+  const auto held = integ.snapshot();
+  // The keys the centres must come from, taken before the map moves on.
+  std::vector<std::array<float, 3>> expected;
+  for (const auto& k : held->occupiedNowKeys(held->latestStamp())) {
+    const Eigen::Vector3f c = held->centreOf(k).cast<float>();
+    expected.push_back({c.x(), c.y(), c.z()});
+  }
+  ASSERT_FALSE(expected.empty());
+  // The map moves on (the obstacle elsewhere, later) before anybody reads the centres.
+  Frame later = frames.front();
+  later.stamp_s = frames.back().stamp_s + 10.0;
+  integ.integrate(later);
+  // Four readers ask the held snapshot at once: one gathers, all see the same centres.
+  std::vector<std::vector<std::array<float, 3>>> seen(4);
+  std::vector<double> nearest(4);
+  const Eigen::Vector3d probe(0.3, 0.1, 0.2);
+  {
+    std::vector<std::thread> readers;
+    for (int t = 0; t < 4; ++t) {
+      readers.emplace_back([&, t] {
+        nearest[t] = held->nearestOccupiedNow(probe).first;
+        for (const auto& p : held->occupiedNowCentres()) seen[t].push_back({p.x(), p.y(), p.z()});
+      });
+    }
+    for (auto& r : readers) r.join();
+  }
+  double brute = std::numeric_limits<double>::infinity();
+  for (const auto& c : expected) {
+    brute = std::min(brute, (Eigen::Vector3d(c[0], c[1], c[2]) - probe).norm());
+  }
+  for (int t = 0; t < 4; ++t) {
+    EXPECT_EQ(seen[t], expected) << "reader " << t;
+    EXPECT_NEAR(nearest[t], brute, 1e-6) << "reader " << t;
+  }
+}
+
 TEST(IntegratorConfig, InvalidConfigThrows) {
   IntegratorConfig c;
   c.num_threads = -2;

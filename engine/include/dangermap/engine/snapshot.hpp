@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 #include "dangermap/engine/config.hpp"
@@ -105,7 +106,9 @@ class MapReader {
 
 /// An immutable copy of the map at one instant. Cheap to take (blocks are shared and
 /// copied on write by the live map) and safe to read from any number of threads while
-/// integration goes on.
+/// integration goes on. The occupied-now centres are gathered on the first call that needs
+/// them (once, whichever thread asks first), so that a map published every frame pays for
+/// them only when somebody reads them.
 class Snapshot : public MapReader {
  public:
   explicit Snapshot(const MapReader& state, std::uint64_t sequence);
@@ -113,22 +116,22 @@ class Snapshot : public MapReader {
   /// Increments with every published snapshot of a map.
   std::uint64_t sequence() const noexcept { return sequence_; }
 
-  /// Centres of the voxels occupied now (at the snapshot's stamp), base frame.
-  const std::vector<Eigen::Vector3f>& occupiedNowCentres() const noexcept {
-    return occupied_now_centres_;
-  }
+  /// Centres of the voxels occupied now (at the snapshot's stamp), base frame, in
+  /// occupiedNowKeys(latestStamp()) order.
+  const std::vector<Eigen::Vector3f>& occupiedNowCentres() const;
   /// The nearest occupied-now voxel centre to p: its distance (metres, +inf when there is
   /// none) and index into occupiedNowCentres().
-  std::pair<double, std::int64_t> nearestOccupiedNow(const Eigen::Vector3d& p) const noexcept;
+  std::pair<double, std::int64_t> nearestOccupiedNow(const Eigen::Vector3d& p) const;
   /// The nearest occupied-now voxel centre to the capsule a–b of radius r: the distance from
   /// the centre to the capsule surface (negative inside; +inf when none) and its index.
   std::pair<double, std::int64_t> nearestOccupiedNowToCapsule(const Eigen::Vector3d& a,
                                                               const Eigen::Vector3d& b,
-                                                              double radius) const noexcept;
+                                                              double radius) const;
 
  private:
   std::uint64_t sequence_;
-  std::vector<Eigen::Vector3f> occupied_now_centres_;
+  mutable std::once_flag centres_once_;
+  mutable std::vector<Eigen::Vector3f> occupied_now_centres_;
 };
 
 }  // namespace dangermap::engine
