@@ -314,12 +314,15 @@ struct Supervisor::Impl {
   // A checker of the newest map's voxels occupied now (and the table) with `clearance_m`
   // beyond the planning config's: the planner checked its paths against the robot itself;
   // these checks are about new obstacles, and the checkers are rebuilt for every new map.
+  // The slot holds the snapshot it was built from: keyed by a bare pointer, a new snapshot
+  // allocated where a freed one was would find the old map's checker.
   struct MapChecker {
     std::unique_ptr<CollisionChecker> checker;
-    const engine::Snapshot* map = nullptr;
+    std::shared_ptr<const engine::Snapshot> map;
+    double clearance_m = 0.0;
   };
   const CollisionChecker& mapChecker(MapChecker& slot, double clearance_m) {
-    if (!slot.checker || slot.map != map.get()) {
+    if (!slot.checker || slot.map != map || slot.clearance_m != clearance_m) {
       CollisionCheckerConfig cc = config.planning.collision;
       cc.map_clearance_m += clearance_m;
       cc.occupied_now_obstacles = true;
@@ -327,7 +330,8 @@ struct Supervisor::Impl {
       cc.check_self = false;
       cc.self_samples = 0;
       slot.checker = std::make_unique<CollisionChecker>(model, *map, cc);
-      slot.map = map.get();
+      slot.map = map;
+      slot.clearance_m = clearance_m;
     }
     return *slot.checker;
   }
