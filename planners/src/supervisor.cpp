@@ -380,7 +380,13 @@ struct Supervisor::Impl {
     path.front() = fb.q;  // start exactly where the robot is
     // The remainder is checked with half the planning clearance's excess over the guard.
     check_clearance_m = std::max(0.0, answer.clearance_m - 0.5 * config.check_padding_m);
-    trajectory = parameterizeTime(model, path, config.timing);
+    // Corners are rounded only where the rounded motion passes the same check as the path's
+    // remaining motions (TimeParameterizationConfig::blend_deviation_rad).
+    const CollisionChecker& checker = currentChecker();
+    trajectory = parameterizeTime(model, path, config.timing,
+                                  [&checker](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+                                    return checker.motionFree(a, b);
+                                  });
     tau = 0.0;
     executed.assign(1, fb.q);
     hold = HoldReason::kNone;
