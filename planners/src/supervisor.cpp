@@ -274,6 +274,7 @@ struct Supervisor::Impl {
   // Between a reflex and the first assessment that is not reflexive again: one activation.
   bool reflex_episode = false;
   bool reflex_stop = false;  // replanning after a reflex move: brake at reflex_accel_rad_s2
+  bool stale_reflex_braking = false;  // the stale-map hold began in a reflex: brake as hard
   double last_reflex_us = 0.0;
   std::vector<float> reflex_us;
   std::vector<kernels::CapsuleD> body;
@@ -286,6 +287,14 @@ struct Supervisor::Impl {
     events.push_back({now, state, to, std::move(what)});
     state = to;
     plan_posted = false;
+  }
+  // Whether the arm is in a reflex: an episode, one of its moves, its blocked hold, or the
+  // stop after a move. A stop for another reason then keeps the reflex's braking.
+  bool inReflex() const {
+    return reflex_episode || state == SupervisorState::kBackTracking ||
+           state == SupervisorState::kEscaping ||
+           (state == SupervisorState::kHolding && hold == HoldReason::kReflexBlocked) ||
+           (state == SupervisorState::kReplanning && reflex_stop);
   }
   void holdFor(HoldReason reason, double now, std::string what) {
     hold = reason;
@@ -617,9 +626,13 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
   const double map_age = now - map->latestStamp();
   if (map_age > config.map_stop_after_s) {
     if (state != SupervisorState::kHolding || hold != HoldReason::kStaleMap) {
+      // A map that goes stale in a reflex (near an obstacle) stops the arm as hard as the
+      // reflex brakes, not at the ordinary deceleration.
+      stale_reflex_braking = inReflex();
       holdFor(HoldReason::kStaleMap, now, "map " + std::to_string(map_age) + " s old");
     }
-    return stopCommand(config.stop_decel_rad_s2);
+    return stopCommand(stale_reflex_braking ? config.reflex_accel_rad_s2
+                                            : config.stop_decel_rad_s2);
   }
   {
     const double target = map_age <= config.map_slowdown_after_s

@@ -263,6 +263,7 @@ TEST_F(SupervisorTest, SlowsDownAndStopsOnAStaleMap) {
   EXPECT_EQ(sup.state(), SupervisorState::kHolding);
   EXPECT_EQ(sup.holdReason(), HoldReason::kStaleMap);
   EXPECT_TRUE(last_.stop);
+  EXPECT_EQ(last_.acceleration, c.stop_decel_rad_s2);  // an ordinary stop
   EXPECT_LT(arm_.qd.norm(), 1e-9);
   next_map_ = t_;
   runToIdle(sup, 30.0);
@@ -456,6 +457,48 @@ TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
   const double before = sup.lastAssessment().min_distance_m;
   run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() != SupervisorState::kEscaping; });
   EXPECT_GT(sup.lastAssessment().min_distance_m, before + 0.05);
+}
+
+TEST_F(SupervisorTest, AMapGoingStaleDuringAReflexStopsAsHardAsTheReflex) {
+  SupervisorConfig c = reflexOnly();
+  c.backtrack_fraction = 0.8;  // as above: the back-track runs through the wall, so it escapes
+  // A map counts as stale soon enough that it happens while the escape (about 0.35 s) runs.
+  c.map_slowdown_after_s = 0.1;
+  c.map_stop_after_s = 0.15;
+  Supervisor sup(model_, c);
+  sup.setGoal(q_goal_, t_);
+  runUntilMoved(sup, 0.6);
+  const Eigen::Vector3d behind = model_.toolPose(arm_.q - 0.5 * (arm_.q - q_start_)).translation();
+  const auto wall =
+      boxKeys(behind - Eigen::Vector3d::Constant(0.04), behind + Eigen::Vector3d::Constant(0.04));
+  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
+  const Eigen::Vector3d out = outward(tool);
+  MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
+  const auto occupied = [&](double t) {
+    auto keys = blob.at(*map_, t);
+    keys.insert(keys.end(), wall.begin(), wall.end());
+    return keys;
+  };
+  run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() == SupervisorState::kEscaping; });
+  ASSERT_EQ(sup.state(), SupervisorState::kEscaping);
+  // The cameras fall silent mid-escape: past map_stop_after_s the arm holds, braking at the
+  // reflex's deceleration on every cycle until it is at rest.
+  const double last_map = next_map_ - kMapPeriod;
+  bool held = false;
+  int weak_stops = 0;
+  run(sup, last_map + c.map_stop_after_s + 0.5, /*maps=*/false, occupied, [&] {
+    if (sup.state() == SupervisorState::kHolding) {
+      held = true;
+      EXPECT_EQ(sup.holdReason(), HoldReason::kStaleMap);
+      if (!last_.stop || last_.acceleration != c.reflex_accel_rad_s2) ++weak_stops;
+    }
+    return false;
+  });
+  EXPECT_TRUE(held);
+  // Held out of the escape itself: it never finished.
+  for (const auto& e : sup.events()) EXPECT_EQ(e.what.find("escape done"), std::string::npos);
+  EXPECT_EQ(weak_stops, 0);
+  EXPECT_LT(arm_.qd.norm(), 1e-9);
 }
 
 TEST_F(SupervisorTest, ABlockedReflexHoldsStoppedWithoutCountingACycleAsAMove) {
