@@ -267,6 +267,10 @@ int runSimExperiments(int argc, char** argv) {
   flags.option("--leg-timeout", "S",
                "simulated seconds after which a leg is abandoned (default 120)",
                [&](const std::string& v) { cfg.leg_timeout_s = std::stod(v); });
+  flags.option(
+      "--round-corners", "RAD",
+      "round the paths' corners within RAD of the path (default 0: stop at them)",
+      [&](const std::string& v) { cfg.loop.supervisor.timing.blend_deviation_rad = std::stod(v); });
   flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
                [&](const std::string& v) { in.workcell_path = v; });
   flags.option("--config", "FILE", "engine YAML (default: built-in = config/dangermap.yaml)",
@@ -350,6 +354,11 @@ int runSimIntrusion(int argc, char** argv) {
               "minimum separation.");
   flags.option("--trials", "N", "seeded trials (default 20)",
                [&](const std::string& v) { cfg.trials = std::stoi(v); });
+  flags.option("--round-corners", "RAD",
+               "round the paths' corners within RAD of the path (default 0: stop at them)",
+               [&](const std::string& v) {
+                 cfg.experiment.loop.supervisor.timing.blend_deviation_rad = std::stod(v);
+               });
   flags.option("--seed", "N", "seed (default 1)",
                [&](const std::string& v) { in.seed = std::stoull(v); });
   flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",

@@ -80,7 +80,8 @@ TEST(TimeParameterization, RoundedCornersKeepTheLimitsAndStayNearThePath) {
   std::mt19937 rng(11);
   const auto always = [](const Eigen::VectorXd&, const Eigen::VectorXd&) { return true; };
   TimeParameterizationConfig cfg;
-  ASSERT_GT(cfg.blend_deviation_rad, 0.0);
+  EXPECT_EQ(cfg.blend_deviation_rad, 0.0);  // off unless asked for
+  cfg.blend_deviation_rad = 0.05;
   int rounded = 0, corners = 0;
   for (int trial = 0; trial < 10; ++trial) {
     std::vector<Eigen::VectorXd> path;
@@ -149,7 +150,9 @@ TEST(TimeParameterization, ACornerTheMotionCheckRefusesIsNotRounded) {
     ++checks;
     return (q1 - b).norm() > 0.2 || std::abs(q1(1)) < 1e-12 || std::abs(q1(0) - 0.6) < 1e-12;
   };
-  const JointTrajectory traj = parameterizeTime(model, path, {}, blocked_near_b);
+  TimeParameterizationConfig on;
+  on.blend_deviation_rad = 0.05;
+  const JointTrajectory traj = parameterizeTime(model, path, on, blocked_near_b);
   EXPECT_GT(checks, 0);
   EXPECT_EQ(traj.cornerOverlap(1), 0.0);
   EXPECT_GT(traj.cornerOverlap(2), 0.0);
@@ -160,7 +163,7 @@ TEST(TimeParameterization, ACornerTheMotionCheckRefusesIsNotRounded) {
   EXPECT_LT(qd.norm(), 1e-12);
   // Refusing every motion gives the trajectory that stops at every corner.
   const auto never = [](const Eigen::VectorXd&, const Eigen::VectorXd&) { return false; };
-  const JointTrajectory stopped = parameterizeTime(model, path, {}, never);
+  const JointTrajectory stopped = parameterizeTime(model, path, on, never);
   EXPECT_DOUBLE_EQ(stopped.duration(), parameterizeTime(model, path).duration());
   EXPECT_LT(traj.duration(), stopped.duration());
   // Blending off: no motion check is asked for.

@@ -86,9 +86,9 @@ struct SupervisorConfig {
   PlannerKind planner = PlannerKind::kPredictive;
   bool reflex = true;      ///< run the reflex layer
   PlannerConfig planning;  ///< kReactive: its danger settings are overridden
-  /// 50 % speed, 60 % acceleration; corners rounded within `blend_deviation_rad` where the
-  /// rounded motion passes the remaining-path check against the map the plan is accepted
-  /// on (later remaining-path checks test the path's straight motions).
+  /// 50 % speed, 60 % acceleration; with `blend_deviation_rad` > 0 (off by default), corners
+  /// are rounded where the rounded motion passes the remaining-path check against the map
+  /// the plan is accepted on (later remaining-path checks test the path's straight motions).
   TimeParameterizationConfig timing;
   ReflexConfig reflex_monitor;        ///< Eq. 2–3, γ = 1.5, T = 1, 5 cm guard
   ObstacleTrackerConfig tracker;      ///< clusters of the voxels occupied now

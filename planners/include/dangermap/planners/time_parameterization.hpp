@@ -19,8 +19,12 @@ struct TimeParameterizationConfig {
   /// has ended, so that the arm rounds the corner instead of stopping there, as long as the
   /// rounded motion stays within this distance of the path (rad, joint-space L2 norm), within
   /// the limits, and free by the caller's motion check (parameterizeTime's `motion_free`;
-  /// without one the arm stops at every waypoint). 0: always stop at the waypoints.
-  double blend_deviation_rad = 0.05;
+  /// without one the arm stops at every waypoint). 0 (the default): always stop at the
+  /// waypoints. Off by default: with 0.05 rad one of the 20 seeded `sim intrusion` trials
+  /// (seed 1, trial 13) ended in a contact (its reflex back-tracked, found the stretch
+  /// blocked 22 ms later and escaped; the hand reached the arm), where the same trial with
+  /// stops at the waypoints escaped at once without contact (see README).
+  double blend_deviation_rad = 0.0;
   /// Throws dangermap::Error naming the bad value.
   void validate() const;
 };
