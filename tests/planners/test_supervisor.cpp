@@ -337,6 +337,31 @@ Eigen::Vector3d outward(const Eigen::Vector3d& p) {
   return Eigen::Vector3d(p.x(), p.y(), 0.0).normalized();
 }
 
+// A static obstacle halfway back along the stretch the arm came (from q_start to q), and a
+// fast one 0.5 m outward of the tool coming at it at 1.5 m/s.
+struct WallAndBlob {
+  std::vector<kernels::VoxelKey> wall;
+  MovingBlob blob;
+  std::vector<kernels::VoxelKey> at(const engine::MapReader& map, double t) const {
+    auto keys = blob.at(map, t);
+    keys.insert(keys.end(), wall.begin(), wall.end());
+    return keys;
+  }
+};
+WallAndBlob wallBehindAndBlobAtTool(const RobotModel& model, const engine::MapReader& map,
+                                    const Eigen::VectorXd& q_start, const Eigen::VectorXd& q,
+                                    double t) {
+  WallAndBlob o;
+  const Eigen::Vector3d behind = model.toolPose(q - 0.5 * (q - q_start)).translation();
+  test::forEachVoxelIn(map, behind - Eigen::Vector3d::Constant(0.04),
+                       behind + Eigen::Vector3d::Constant(0.04),
+                       [&](const kernels::VoxelKey& k) { o.wall.push_back(k); });
+  const Eigen::Vector3d tool = model.toolPose(q).translation();
+  const Eigen::Vector3d out = outward(tool);
+  o.blob = MovingBlob{tool + 0.5 * out, -1.5 * out, t};
+  return o;
+}
+
 // The reflex tests switch the remaining-path check off, so that only the reflex reacts.
 SupervisorConfig reflexOnly() {
   SupervisorConfig c;
@@ -436,18 +461,9 @@ TEST_F(SupervisorTest, ReflexEscapesAwayWhenTheBackTrackIsBlocked) {
   sup.setGoal(q_goal_, t_);
   runUntilMoved(sup, 0.6);
   ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
-  // A static obstacle halfway back along the stretch the arm came, and a fast one at the tool.
-  const Eigen::Vector3d behind = model_.toolPose(arm_.q - 0.5 * (arm_.q - q_start_)).translation();
-  const auto wall =
-      boxKeys(behind - Eigen::Vector3d::Constant(0.04), behind + Eigen::Vector3d::Constant(0.04));
-  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
-  const Eigen::Vector3d out = outward(tool);
-  MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
-  const auto occupied = [&](double t) {
-    auto keys = blob.at(*map_, t);
-    keys.insert(keys.end(), wall.begin(), wall.end());
-    return keys;
-  };
+  WallAndBlob obstacles = wallBehindAndBlobAtTool(model_, *map_, q_start_, arm_.q, t_);
+  MovingBlob& blob = obstacles.blob;
+  const auto occupied = [&](double t) { return obstacles.at(*map_, t); };
   run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() == SupervisorState::kEscaping; });
   ASSERT_EQ(sup.state(), SupervisorState::kEscaping);
   EXPECT_EQ(sup.motions()[0].escapes, 1);
@@ -468,17 +484,8 @@ TEST_F(SupervisorTest, AMapGoingStaleDuringAReflexStopsAsHardAsTheReflex) {
   Supervisor sup(model_, c);
   sup.setGoal(q_goal_, t_);
   runUntilMoved(sup, 0.6);
-  const Eigen::Vector3d behind = model_.toolPose(arm_.q - 0.5 * (arm_.q - q_start_)).translation();
-  const auto wall =
-      boxKeys(behind - Eigen::Vector3d::Constant(0.04), behind + Eigen::Vector3d::Constant(0.04));
-  const Eigen::Vector3d tool = model_.toolPose(arm_.q).translation();
-  const Eigen::Vector3d out = outward(tool);
-  MovingBlob blob{tool + 0.5 * out, -1.5 * out, t_};
-  const auto occupied = [&](double t) {
-    auto keys = blob.at(*map_, t);
-    keys.insert(keys.end(), wall.begin(), wall.end());
-    return keys;
-  };
+  const WallAndBlob obstacles = wallBehindAndBlobAtTool(model_, *map_, q_start_, arm_.q, t_);
+  const auto occupied = [&](double t) { return obstacles.at(*map_, t); };
   run(sup, t_ + 0.5, true, occupied, [&] { return sup.state() == SupervisorState::kEscaping; });
   ASSERT_EQ(sup.state(), SupervisorState::kEscaping);
   // The cameras fall silent mid-escape: past map_stop_after_s the arm holds, braking at the
