@@ -1,7 +1,5 @@
 #include "dangermap/engine/snapshot.hpp"
 
-#include <tbb/parallel_for.h>
-#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cmath>
@@ -87,41 +85,18 @@ Snapshot::Snapshot(const MapReader& state, std::uint64_t sequence)
 
 const std::vector<Eigen::Vector3f>& Snapshot::occupiedNowCentres() const {
   std::call_once(centres_once_, [this] {
-    // The centres of occupiedNowKeys(latestStamp()), in its order: blocks in tasks of a fixed
-    // size on the calling arena's threads, joined in task order.
+    // The centres of occupiedNowKeys(latestStamp()), in its order, on the calling thread (no
+    // TBB inside the once-only call: readers may call it from any thread or task).
     const std::uint32_t fresh = freshCameraMask(latestStamp());
     if (fresh == 0) return;
-    std::vector<const VoxelBlock*> blocks;
     grid_.forEachBlock([&](const VoxelBlock& b) {
-      if (b.occupied_count > 0) blocks.push_back(&b);
-    });
-    constexpr std::size_t kBlocksPerTask = 64;
-    const std::size_t tasks = (blocks.size() + kBlocksPerTask - 1) / kBlocksPerTask;
-    std::vector<std::vector<Eigen::Vector3f>> parts(tasks);
-    auto task = [&](std::size_t t) {
-      const std::size_t end = std::min(blocks.size(), (t + 1) * kBlocksPerTask);
-      for (std::size_t j = t * kBlocksPerTask; j < end; ++j) {
-        const VoxelBlock& b = *blocks[j];
-        for (int i = 0; i < kBlockVoxels; ++i) {
-          if (b.occupied_cameras[i] & fresh) {
-            parts[t].push_back(centreOf(voxelKeyOf(b.key, i)).cast<float>());
-          }
+      if (b.occupied_count == 0) return;
+      for (int i = 0; i < kBlockVoxels; ++i) {
+        if (b.occupied_cameras[i] & fresh) {
+          occupied_now_centres_.push_back(centreOf(voxelKeyOf(b.key, i)).cast<float>());
         }
       }
-    };
-    if (tasks > 1 && tbb::this_task_arena::max_concurrency() > 1) {
-      // Isolated: a thread waiting here must not pick up an outer task that could ask this
-      // snapshot for its centres again (call_once would be re-entered on one thread).
-      tbb::this_task_arena::isolate([&] { tbb::parallel_for(std::size_t{0}, tasks, task); });
-    } else {
-      for (std::size_t t = 0; t < tasks; ++t) task(t);
-    }
-    std::size_t n = 0;
-    for (const auto& p : parts) n += p.size();
-    occupied_now_centres_.reserve(n);
-    for (const auto& p : parts) {
-      occupied_now_centres_.insert(occupied_now_centres_.end(), p.begin(), p.end());
-    }
+    });
   });
   return occupied_now_centres_;
 }

@@ -1,6 +1,5 @@
 #include <gtest/gtest.h>
 #include <octomap/OcTree.h>
-#include <tbb/task_arena.h>
 
 #include <array>
 #include <atomic>
@@ -437,16 +436,8 @@ TEST(IntegratorSnapshot, OccupiedNowCentresAreGatheredOnceForConcurrentReaders) 
     std::vector<std::thread> readers;
     for (int t = 0; t < 4; ++t) {
       readers.emplace_back([&, t] {
-        // Each reader in a one-thread arena: the gathering runs on its caller alone, so what
-        // TSan sees is the once-only hand-over, not TBB's own scheduling (TBB is not built
-        // for TSan).
-        tbb::task_arena one(1);
-        one.execute([&] {
-          nearest[t] = held->nearestOccupiedNow(probe).first;
-          for (const auto& p : held->occupiedNowCentres()) {
-            seen[t].push_back({p.x(), p.y(), p.z()});
-          }
-        });
+        nearest[t] = held->nearestOccupiedNow(probe).first;
+        for (const auto& p : held->occupiedNowCentres()) seen[t].push_back({p.x(), p.y(), p.z()});
       });
     }
     for (auto& r : readers) r.join();
