@@ -1,6 +1,5 @@
 #include "dangermap/engine/snapshot.hpp"
 
-
 #include <algorithm>
 #include <cmath>
 
