@@ -84,18 +84,11 @@ Snapshot::Snapshot(const MapReader& state, std::uint64_t sequence)
 
 const std::vector<Eigen::Vector3f>& Snapshot::occupiedNowCentres() const {
   std::call_once(centres_once_, [this] {
-    // The centres of occupiedNowKeys(latestStamp()), in its order, on the calling thread (no
-    // TBB inside the once-only call: readers may call it from any thread or task).
-    const std::uint32_t fresh = freshCameraMask(latestStamp());
-    if (fresh == 0) return;
-    grid_.forEachBlock([&](const VoxelBlock& b) {
-      if (b.occupied_count == 0) return;
-      for (int i = 0; i < kBlockVoxels; ++i) {
-        if (b.occupied_cameras[i] & fresh) {
-          occupied_now_centres_.push_back(centreOf(voxelKeyOf(b.key, i)).cast<float>());
-        }
-      }
-    });
+    // On the calling thread (no TBB inside the once-only call: readers may call it from any
+    // thread or task).
+    const std::vector<VoxelKey> keys = occupiedNowKeys(latestStamp());
+    occupied_now_centres_.reserve(keys.size());
+    for (const VoxelKey& k : keys) occupied_now_centres_.push_back(centreOf(k).cast<float>());
   });
   return occupied_now_centres_;
 }
