@@ -127,9 +127,8 @@ Eigen::VectorXd JointTrajectory::position(double t) const {
   return q;
 }
 
-bool JointTrajectory::blendCorner(
-    std::size_t i, double max_deviation,
-    const std::function<bool(const Eigen::VectorXd&, const Eigen::VectorXd&)>& motion_free) {
+bool JointTrajectory::blendCorner(std::size_t i, double max_deviation,
+                                  const MotionFreeFn& motion_free) {
   if (i == 0 || i + 1 >= waypoints_.size() || !(max_deviation > 0.0) || !motion_free) {
     return false;
   }

@@ -29,6 +29,9 @@ struct TimeParameterizationConfig {
   void validate() const;
 };
 
+/// A motion check for corner blending: whether the straight joint motion a → b is free.
+using MotionFreeFn = std::function<bool(const Eigen::VectorXd& a, const Eigen::VectorXd& b)>;
+
 /// A timed joint trajectory: the path's waypoints, each motion between two of them a
 /// synchronised minimum-jerk (quintic) profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ that starts and ends
 /// at rest with zero acceleration. The duration of a motion is the shortest for which every
@@ -58,9 +61,7 @@ class JointTrajectory {
   /// within `max_deviation` (rad, L2) of the path, and passes `motion_free` between
   /// successive samples. Returns whether the corner was rounded. Corners are rounded in
   /// increasing order of `i`.
-  bool blendCorner(
-      std::size_t i, double max_deviation,
-      const std::function<bool(const Eigen::VectorXd&, const Eigen::VectorXd&)>& motion_free);
+  bool blendCorner(std::size_t i, double max_deviation, const MotionFreeFn& motion_free);
   /// Time the motion into inner waypoint `i` overlaps the motion out of it (0: a stop).
   double cornerOverlap(std::size_t i) const noexcept {
     return i > 0 && i + 1 < waypoints_.size() ? overlap_s_[i] : 0.0;
@@ -76,9 +77,6 @@ class JointTrajectory {
   std::vector<double> waypoint_s_;
   double duration_s_ = 0.0;
 };
-
-/// A motion check for corner blending: whether the straight joint motion a → b is free.
-using MotionFreeFn = std::function<bool(const Eigen::VectorXd& a, const Eigen::VectorXd& b)>;
 
 /// Times `path` within the model's limits scaled by `config`; with `motion_free` and
 /// `config.blend_deviation_rad` > 0, every inner corner is rounded where
