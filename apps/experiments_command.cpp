@@ -228,11 +228,29 @@ io::RgbImage frontView(const hw::sim::ExperimentsReport& r, const hw::sim::Exper
 }
 
 struct CommonInputs {
-  std::string workcell_path, config_path, out_dir;
+  std::string workcell_path, config_path, out_dir, report_path;
   int threads = -1;
   bool quiet = false;
   std::uint64_t seed = 1;
+  double round_corners_rad = 0.0;  // TimeParameterizationConfig::blend_deviation_rad
 };
+
+// The flags both commands take, after their own; `in.out_dir` holds the default output
+// directory.
+void addCommonFlags(Flags& flags, CommonInputs& in) {
+  flags.option("--round-corners", "RAD",
+               "round the paths' corners within RAD of the path (default 0: stop at them)",
+               [&](const std::string& v) { in.round_corners_rad = std::stod(v); });
+  flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
+               [&](const std::string& v) { in.workcell_path = v; });
+  flags.option("--threads", "N", "engine worker threads (default: all cores)",
+               [&](const std::string& v) { in.threads = std::stoi(v); });
+  flags.option("--out", "DIR", "output directory (default " + in.out_dir + ")",
+               [&](const std::string& v) { in.out_dir = v; });
+  flags.option("--report", "FILE", "JSON report path (default DIR/report.json)",
+               [&](const std::string& v) { in.report_path = v; });
+  flags.toggle("--quiet", "no progress on stderr", [&] { in.quiet = true; });
+}
 
 hw::sim::WorkcellConfig loadWorkcell(const CommonInputs& in) {
   const std::string path =
@@ -245,7 +263,6 @@ hw::sim::WorkcellConfig loadWorkcell(const CommonInputs& in) {
 int runSimExperiments(int argc, char** argv) {
   CommonInputs in;
   in.out_dir = "out/experiments";
-  std::string report_path;
   hw::sim::ExperimentsConfig cfg;
   std::vector<std::string> names;
   Flags flags("sim experiments",
@@ -267,24 +284,13 @@ int runSimExperiments(int argc, char** argv) {
   flags.option("--leg-timeout", "S",
                "simulated seconds after which a leg is abandoned (default 120)",
                [&](const std::string& v) { cfg.leg_timeout_s = std::stod(v); });
-  flags.option(
-      "--round-corners", "RAD",
-      "round the paths' corners within RAD of the path (default 0: stop at them)",
-      [&](const std::string& v) { cfg.loop.supervisor.timing.blend_deviation_rad = std::stod(v); });
-  flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
-               [&](const std::string& v) { in.workcell_path = v; });
   flags.option("--config", "FILE", "engine YAML (default: built-in = config/dangermap.yaml)",
                [&](const std::string& v) { in.config_path = v; });
-  flags.option("--threads", "N", "engine worker threads (default: all cores)",
-               [&](const std::string& v) { in.threads = std::stoi(v); });
-  flags.option("--out", "DIR", "output directory (default out/experiments)",
-               [&](const std::string& v) { in.out_dir = v; });
-  flags.option("--report", "FILE", "JSON report path (default DIR/report.json)",
-               [&](const std::string& v) { report_path = v; });
-  flags.toggle("--quiet", "no progress on stderr", [&] { in.quiet = true; });
+  addCommonFlags(flags, in);
   if (!flags.parse(argc, argv, 3)) return 0;
   if (!names.empty()) cfg.experiments = names;
   cfg.seed = in.seed;
+  cfg.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
   if (!in.config_path.empty()) cfg.loop.integrator = io::loadIntegratorConfig(in.config_path);
   if (in.threads >= 0) cfg.loop.integrator.num_threads = in.threads;
   cfg.loop.caution.keep_away_m = 0.10;
@@ -292,7 +298,7 @@ int runSimExperiments(int argc, char** argv) {
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);
   const std::filesystem::path out(in.out_dir);
-  if (report_path.empty()) report_path = (out / "report.json").string();
+  if (in.report_path.empty()) in.report_path = (out / "report.json").string();
 
   const bool tty = isatty(STDERR_FILENO) != 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -334,9 +340,9 @@ int runSimExperiments(int argc, char** argv) {
      << "simulated seconds per return.\n\n"
      << table << "\n![front view](paths_front.png)\n";
   io::writeFileAtomically((out / "report.md").string(), md.str());
-  io::writeJsonReport(report_path, j.dump());
+  io::writeJsonReport(in.report_path, j.dump());
 
-  std::cout << table << "\nchecks: " << j["checks"].dump() << "\n\nwrote " << report_path << ", "
+  std::cout << table << "\nchecks: " << j["checks"].dump() << "\n\nwrote " << in.report_path << ", "
             << (out / "report.md").string() << ", " << png << (ot.empty() ? "" : ", " + ot) << "\n";
   return 0;
 }
@@ -344,7 +350,6 @@ int runSimExperiments(int argc, char** argv) {
 int runSimIntrusion(int argc, char** argv) {
   CommonInputs in;
   in.out_dir = "out/intrusion";
-  std::string report_path;
   hw::sim::IntrusionConfig cfg;
   Flags flags("sim intrusion",
               "Sudden intrusions for the reflex alone: while the arm moves A->B a hand appears\n"
@@ -354,29 +359,17 @@ int runSimIntrusion(int argc, char** argv) {
               "minimum separation.");
   flags.option("--trials", "N", "seeded trials (default 20)",
                [&](const std::string& v) { cfg.trials = std::stoi(v); });
-  flags.option("--round-corners", "RAD",
-               "round the paths' corners within RAD of the path (default 0: stop at them)",
-               [&](const std::string& v) {
-                 cfg.experiment.loop.supervisor.timing.blend_deviation_rad = std::stod(v);
-               });
   flags.option("--seed", "N", "seed (default 1)",
                [&](const std::string& v) { in.seed = std::stoull(v); });
-  flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
-               [&](const std::string& v) { in.workcell_path = v; });
-  flags.option("--threads", "N", "engine worker threads (default: all cores)",
-               [&](const std::string& v) { in.threads = std::stoi(v); });
-  flags.option("--out", "DIR", "output directory (default out/intrusion)",
-               [&](const std::string& v) { in.out_dir = v; });
-  flags.option("--report", "FILE", "JSON report path (default DIR/report.json)",
-               [&](const std::string& v) { report_path = v; });
-  flags.toggle("--quiet", "no progress on stderr", [&] { in.quiet = true; });
+  addCommonFlags(flags, in);
   if (!flags.parse(argc, argv, 3)) return 0;
   cfg.seed = in.seed;
+  cfg.experiment.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
   if (in.threads >= 0) cfg.experiment.loop.integrator.num_threads = in.threads;
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);
-  if (report_path.empty())
-    report_path = (std::filesystem::path(in.out_dir) / "report.json").string();
+  if (in.report_path.empty())
+    in.report_path = (std::filesystem::path(in.out_dir) / "report.json").string();
   const auto progress = [&](const std::string&, int done, int total) {
     if (!in.quiet) std::cerr << "[intrusion] " << done << " / " << total << " trials\n";
   };
@@ -423,7 +416,7 @@ int runSimIntrusion(int argc, char** argv) {
                             {"reflex_check_median_us", median(r.reflex_check_us)},
                             {"reflex_rules", by_rule},
                             {"reflex_moves", by_move}};
-  io::writeJsonReport(report_path, j.dump());
+  io::writeJsonReport(in.report_path, j.dump());
   std::cout << "\n"
             << reacted << " / " << r.trials.size() << " trials reacted, " << contacts
             << " contacts, min separation " << std::setprecision(3) << min_sep
@@ -433,7 +426,7 @@ int runSimIntrusion(int argc, char** argv) {
   for (const auto& [rule, n] : by_rule) std::cout << " " << rule << " " << n;
   std::cout << "; first move:";
   for (const auto& [move, n] : by_move) std::cout << " " << move << " " << n;
-  std::cout << "\nwrote " << report_path << "\n";
+  std::cout << "\nwrote " << in.report_path << "\n";
   return 0;
 }
 

@@ -88,6 +88,17 @@ Quintic quintic(double u) {
   return {u * u * u * (10.0 + u * (-15.0 + 6.0 * u)), 30.0 * u * u * (1.0 - u) * (1.0 - u),
           60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)};
 }
+// Adds the motion by `d` taking `T` seconds, `elapsed` seconds into it, to q, qd and qdd: its
+// displacement so far, or, when `finishing` (q holds its end), what it has still to cover.
+// Returns its profile there.
+Quintic addMotion(const Eigen::VectorXd& d, double T, double elapsed, bool finishing,
+                  Eigen::VectorXd& q, Eigen::VectorXd& qd, Eigen::VectorXd& qdd) {
+  const Quintic p = quintic(elapsed / T);
+  q += (finishing ? p.s - 1.0 : p.s) * d;
+  qd += (p.sd / T) * d;
+  qdd += (p.sdd / (T * T)) * d;
+  return p;
+}
 }  // namespace
 
 void JointTrajectory::sample(double t, Eigen::VectorXd& q, Eigen::VectorXd& qd,
@@ -111,11 +122,7 @@ void JointTrajectory::sample(double t, Eigen::VectorXd& q, Eigen::VectorXd& qd,
   auto add = [&](std::size_t i, bool finishing) {
     const double T = motion_s_[i];
     if (!(T > 0.0)) return;  // a repeated waypoint: nothing to move
-    const Quintic p = quintic((t - begin_s_[i]) / T);
-    const Eigen::VectorXd d = waypoints_[i] - waypoints_[i - 1];
-    q += (finishing ? p.s - 1.0 : p.s) * d;
-    qd += (p.sd / T) * d;
-    qdd += (p.sdd / (T * T)) * d;
+    addMotion(waypoints_[i] - waypoints_[i - 1], T, t - begin_s_[i], finishing, q, qd, qdd);
   };
   add(k, false);
   if (k >= 2 && t < begin_s_[k - 1] + motion_s_[k - 1]) add(k - 1, true);
@@ -156,23 +163,25 @@ bool JointTrajectory::blendCorner(std::size_t i, double max_deviation,
     const double h = overlap / samples;
     bool ok = true;
     Eigen::VectorXd q_checked = waypoints_[i] + (quintic((T1 - overlap) / T1).s - 1.0) * d1;
+    Eigen::VectorXd q, qd, qdd;
     for (int k = 0; k <= samples && ok; ++k) {
+      // The two motions added, as sample() will run them.
       const double tau = k * h;
-      const Quintic a = quintic((T1 - overlap + tau) / T1);
-      const Quintic b = quintic(tau / T2);
+      q = waypoints_[i];
+      qd.setZero(d1.size());
+      qdd.setZero(d1.size());
+      const Quintic a = addMotion(d1, T1, T1 - overlap + tau, true, q, qd, qdd);
+      const Quintic b = addMotion(d2, T2, tau, false, q, qd, qdd);
       for (std::size_t j = 0; j < joints && ok; ++j) {
         const auto jj = static_cast<Eigen::Index>(j);
-        const double v = a.sd / T1 * d1(jj) + b.sd / T2 * d2(jj);
-        const double acc = a.sdd / (T1 * T1) * d1(jj) + b.sdd / (T2 * T2) * d2(jj);
-        ok = std::abs(v) + 0.5 * h * acc_bound[j] <= max_velocity_[j] &&
-             std::abs(acc) + 0.5 * h * jerk_bound[j] <= max_acceleration_[j];
+        ok = std::abs(qd(jj)) + 0.5 * h * acc_bound[j] <= max_velocity_[j] &&
+             std::abs(qdd(jj)) + 0.5 * h * jerk_bound[j] <= max_acceleration_[j];
       }
       // The rounded point is no farther from the path than from the nearer of the two lines
       // at the points the motions have reached: what the motion into the corner has still
       // to cover, or what the motion out of it has covered.
       ok = ok && std::min((1.0 - a.s) * len1, b.s * len2) <= max_deviation;
       if (ok && k > 0 && (k % kCheckEvery == 0 || k == samples)) {
-        const Eigen::VectorXd q = waypoints_[i] + (a.s - 1.0) * d1 + b.s * d2;
         ok = motion_free(q_checked, q);
         q_checked = q;
       }

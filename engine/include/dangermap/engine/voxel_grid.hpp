@@ -23,7 +23,8 @@ inline constexpr int kBlockShift = 2;
 /// Voxels per block.
 inline constexpr int kBlockVoxels = kBlockSide * kBlockSide * kBlockSide;
 
-/// Index of a block: voxel key >> 3 on each axis (arithmetic shift, so negative keys work).
+/// Index of a block: voxel key >> kBlockShift on each axis (arithmetic shift, so negative keys
+/// work).
 using BlockKey = VoxelKey;
 
 /// The block that holds voxel `k`.
