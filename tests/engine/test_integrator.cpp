@@ -501,6 +501,40 @@ TEST(IntegratorDefaultPipeline, CentroidOutlierTestDropsIsolatedPoints) {
   EXPECT_LT(st.outliers, st.occupied_voxels / 20 + lonely.size());
 }
 
+// The fused pass (crop, keys, deduplication and leaf centroids in one sweep through the
+// workspace cells) against the separate passes it replaces (the crop, kernels::voxelDownsample,
+// then the keys), which a max range (here longer than any ray) selects: the same map and the
+// same per-frame counts, in both ray modes and with the flying-pixel filter and the crop's
+// pass-through rays of the default pipeline.
+TEST(IntegratorDefaultPipeline, FusedDownsampleEqualsTheSeparatePasses) {
+  const std::vector<Frame> frames = movingObstacleSequence(256, 200);
+  for (const RayMode mode : {RayMode::kDiscretized, RayMode::kExact}) {
+    IntegratorConfig fused_cfg;
+    fused_cfg.ray_mode = mode;
+    fused_cfg.preprocess.outlier_stage = OutlierStage::kOff;
+    fused_cfg.preprocess.crop.radius_m = 1.2f;  // the scene reaches past it: pass-through rays
+    fused_cfg.num_threads = 1;
+    IntegratorConfig separate_cfg = fused_cfg;
+    separate_cfg.max_range_m = 1000.0;
+    Integrator fused(fused_cfg), separate(separate_cfg);
+    std::size_t cropped = 0;
+    for (const auto& f : frames) {
+      const auto a = fused.integrate(f);
+      const auto b = separate.integrate(f);
+      ASSERT_EQ(a.status, FrameStatus::kIntegrated);
+      ASSERT_EQ(b.status, FrameStatus::kIntegrated);
+      EXPECT_EQ(a.occupied_voxels, b.occupied_voxels) << "stamp " << f.stamp_s;
+      EXPECT_EQ(a.observed_free, b.observed_free) << "stamp " << f.stamp_s;
+      EXPECT_EQ(a.cropped, b.cropped) << "stamp " << f.stamp_s;
+      cropped += a.cropped;
+    }
+    EXPECT_GT(cropped, 0u);
+    const auto a = costs(fused.map()), b = costs(separate.map());
+    EXPECT_GT(a.size(), 100u);
+    EXPECT_EQ(a, b) << (mode == RayMode::kExact ? "exact" : "discretized");
+  }
+}
+
 // The flying-pixel filter follows the sensor: time-of-flight and unknown frames are filtered,
 // structured-light and stereo frames only with flying_pixel_filter_all_sensors.
 TEST(IntegratorDefaultPipeline, FlyingPixelFilterFollowsTheSensor) {
