@@ -3,6 +3,8 @@
 
 #include <array>
 #include <atomic>
+#include <map>
+#include <numeric>
 #include <set>
 #include <thread>
 #include <tuple>
@@ -11,6 +13,8 @@
 #include "common/synthetic.hpp"
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/error.hpp"
+#include "dangermap/kernels/transform_crop.hpp"
+#include "dangermap/kernels/voxel_downsample.hpp"
 
 namespace dangermap {
 namespace {
@@ -499,6 +503,84 @@ TEST(IntegratorDefaultPipeline, CentroidOutlierTestDropsIsolatedPoints) {
   EXPECT_FLOAT_EQ(integ.map().costAt({-0.36, 0.45, 0.5}), 0.999f);
   // Few surface voxels are lost.
   EXPECT_LT(st.outliers, st.occupied_voxels / 20 + lonely.size());
+}
+
+// The default pipeline's outlier test on the leaf centroids (PreprocessConfig: the mean
+// distance to the k nearest centroids among the 26 neighbouring voxels, each capped at 2·res
+// and the missing ones counted at 2·res; outliers above mean + m·σ, σ of the sample) written
+// out plainly over kernels::transformCropReference and kernels::voxelDownsampleReference,
+// against the fused pass: the same voxels kept, the same count dropped. The frame has points
+// hanging in the air, alone and in pairs, so that both sides drop some.
+TEST(IntegratorDefaultPipeline, CentroidOutlierTestEqualsAPlainReference) {
+  IntegratorConfig cfg;  // downsample at the map resolution, outliers after it
+  cfg.preprocess.flying_pixel_filter = false;
+  cfg.num_threads = 1;
+  Frame f = cameraFrame(0.0, 0, testing::defaultBoxes(), {1.8, 0.9, 1.2}, 200, 160);
+  const Eigen::Isometry3d T_cam_base = f.T_base_cam.inverse();
+  for (int i = 0; i < 12; ++i) {
+    // Pairs 7 cm apart (neighbouring voxels, so each has one centroid near it) and singles.
+    const Eigen::Vector3d p_base(0.9 - 0.15 * i, -0.8 + 0.14 * i, 0.8 + 0.03 * (i % 3));
+    for (int twin = 0; twin < (i % 2 == 0 ? 2 : 1); ++twin) {
+      const Eigen::Vector3f q =
+          (T_cam_base * (p_base + Eigen::Vector3d(0.0, 0.0, 0.07 * twin))).cast<float>();
+      const std::size_t pixel = 900 + 2400 * i + 7 * twin;
+      f.points.x[pixel] = q.x();
+      f.points.y[pixel] = q.y();
+      f.points.z[pixel] = q.z();
+    }
+  }
+  Integrator integ(cfg);
+  const auto st = integ.integrate(f);
+  ASSERT_EQ(st.status, FrameStatus::kIntegrated);
+
+  // The reference.
+  const double res = cfg.map.resolution_m;
+  kernels::PointsSoA base, centroids;
+  kernels::transformCropReference(f.points, f.T_base_cam.cast<float>(), cfg.preprocess.crop, base);
+  kernels::voxelDownsampleReference(base, {static_cast<float>(res), 0}, centroids);
+  std::map<VoxelKey, Eigen::Vector3f> leaf;
+  for (std::size_t i = 0; i < centroids.size(); ++i) {
+    leaf[integ.map().keyOf(centroids.point(i).cast<double>())] = centroids.point(i);
+  }
+  const int k = cfg.preprocess.outliers.mean_k;
+  const double cap = 2.0 * res;
+  std::map<VoxelKey, double> mean_dist;
+  for (const auto& [key, c] : leaf) {
+    std::vector<double> d;
+    for (int dx = -1; dx <= 1; ++dx) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dz = -1; dz <= 1; ++dz) {
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          const auto it = leaf.find({key.x + dx, key.y + dy, key.z + dz});
+          if (it != leaf.end()) d.push_back(std::min(double((it->second - c).norm()), cap));
+        }
+      }
+    }
+    std::sort(d.begin(), d.end());
+    d.resize(static_cast<std::size_t>(k), cap);  // the missing ones at 2·res
+    mean_dist[key] = std::accumulate(d.begin(), d.end(), 0.0) / k;
+  }
+  double sum = 0.0;
+  for (const auto& [key, m] : mean_dist) sum += m;
+  const double mean = sum / static_cast<double>(mean_dist.size());
+  double ss = 0.0;
+  for (const auto& [key, m] : mean_dist) ss += (m - mean) * (m - mean);
+  const double sigma = std::sqrt(ss / static_cast<double>(mean_dist.size() - 1));
+  const double threshold = mean + cfg.preprocess.outliers.stddev_mul * sigma;
+  std::set<VoxelKey> kept;
+  std::size_t dropped = 0;
+  for (const auto& [key, m] : mean_dist) {
+    if (m > threshold) {
+      ++dropped;
+    } else {
+      kept.insert(key);
+    }
+  }
+  EXPECT_GE(dropped, 6u);  // at least the singles
+  EXPECT_EQ(st.outliers, dropped);
+  EXPECT_EQ(st.occupied_voxels, kept.size());
+  // On an empty map the voxels kept are the costed ones.
+  EXPECT_EQ(costedKeys(integ.map()), kept);
 }
 
 // The fused pass (crop, keys, deduplication and leaf centroids in one sweep through the
