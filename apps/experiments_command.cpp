@@ -252,6 +252,12 @@ void addCommonFlags(Flags& flags, CommonInputs& in) {
   flags.toggle("--quiet", "no progress on stderr", [&] { in.quiet = true; });
 }
 
+// --report, else report.json in the output directory.
+std::string reportPath(const CommonInputs& in) {
+  return in.report_path.empty() ? (std::filesystem::path(in.out_dir) / "report.json").string()
+                                : in.report_path;
+}
+
 hw::sim::WorkcellConfig loadWorkcell(const CommonInputs& in) {
   const std::string path =
       in.workcell_path.empty() ? shippedConfig("workcells/paper.yaml") : in.workcell_path;
@@ -298,7 +304,7 @@ int runSimExperiments(int argc, char** argv) {
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);
   const std::filesystem::path out(in.out_dir);
-  if (in.report_path.empty()) in.report_path = (out / "report.json").string();
+  const std::string report_path = reportPath(in);
 
   const bool tty = isatty(STDERR_FILENO) != 0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -340,9 +346,9 @@ int runSimExperiments(int argc, char** argv) {
      << "simulated seconds per return.\n\n"
      << table << "\n![front view](paths_front.png)\n";
   io::writeFileAtomically((out / "report.md").string(), md.str());
-  io::writeJsonReport(in.report_path, j.dump());
+  io::writeJsonReport(report_path, j.dump());
 
-  std::cout << table << "\nchecks: " << j["checks"].dump() << "\n\nwrote " << in.report_path << ", "
+  std::cout << table << "\nchecks: " << j["checks"].dump() << "\n\nwrote " << report_path << ", "
             << (out / "report.md").string() << ", " << png << (ot.empty() ? "" : ", " + ot) << "\n";
   return 0;
 }
@@ -368,8 +374,7 @@ int runSimIntrusion(int argc, char** argv) {
   if (in.threads >= 0) cfg.experiment.loop.integrator.num_threads = in.threads;
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);
-  if (in.report_path.empty())
-    in.report_path = (std::filesystem::path(in.out_dir) / "report.json").string();
+  const std::string report_path = reportPath(in);
   const auto progress = [&](const std::string&, int done, int total) {
     if (!in.quiet) std::cerr << "[intrusion] " << done << " / " << total << " trials\n";
   };
@@ -416,7 +421,7 @@ int runSimIntrusion(int argc, char** argv) {
                             {"reflex_check_median_us", median(r.reflex_check_us)},
                             {"reflex_rules", by_rule},
                             {"reflex_moves", by_move}};
-  io::writeJsonReport(in.report_path, j.dump());
+  io::writeJsonReport(report_path, j.dump());
   std::cout << "\n"
             << reacted << " / " << r.trials.size() << " trials reacted, " << contacts
             << " contacts, min separation " << std::setprecision(3) << min_sep
@@ -426,7 +431,7 @@ int runSimIntrusion(int argc, char** argv) {
   for (const auto& [rule, n] : by_rule) std::cout << " " << rule << " " << n;
   std::cout << "; first move:";
   for (const auto& [move, n] : by_move) std::cout << " " << move << " " << n;
-  std::cout << "\nwrote " << in.report_path << "\n";
+  std::cout << "\nwrote " << report_path << "\n";
   return 0;
 }
 
