@@ -395,25 +395,6 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
     }
   }
   result.path = std::move(smoothed[best].path());
-  // Then the waypoints that buy no lower cost go (the arm stops at each inner one): with the
-  // danger objective by the exact Eq. 4, which the shortcuts above only estimated (they
-  // run on search_cost, and their partial shortcuts add waypoints), else by joint length.
-  const auto motion_free = [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-    return m.checker.motionFree(a, b);
-  };
-  int removed = 0;
-  if (cfg.danger_objective) {
-    removed = detail::removeWaypointsNotRaisingValue(
-        result.path, motion_free, [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
-          return m.cost.motionCost(a, b).total();
-        });
-  } else {
-    removed = detail::removeWaypointsNotRaisingValue(
-        result.path, motion_free,
-        [](const Eigen::VectorXd& a, const Eigen::VectorXd& b) { return (b - a).norm(); });
-  }
-  if (removed > 0) result.cost = m.cost.pathCost(result.path);
-  result.waypoints_removed = removed;
   result.smoothing_s = since(ts);
   result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
   result.joint_length_rad = jointPathLength(result.path);

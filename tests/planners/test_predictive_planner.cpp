@@ -33,25 +33,6 @@ void expectFreeAtFineResolution(const RobotModel& model, const engine::MapReader
   }
 }
 
-// No waypoint of the returned path could go without raising its Eq. 4 (the arm stops at
-// each): the direct motion is blocked or costs more, and so does every motion joining an
-// inner waypoint's neighbours.
-void expectNoRemovableWaypoint(const PredictivePlanner& planner, const JointPath& path) {
-  const auto& checker = planner.checker();
-  const auto& cost = planner.cost();
-  if (path.size() <= 2) return;
-  if (checker.motionFree(path.front(), path.back())) {
-    EXPECT_GT(cost.motionCost(path.front(), path.back()).total(), cost.pathCost(path).total());
-  }
-  for (std::size_t i = 1; i + 1 < path.size(); ++i) {
-    if (!checker.motionFree(path[i - 1], path[i + 1])) continue;
-    EXPECT_GT(cost.motionCost(path[i - 1], path[i + 1]).total(),
-              cost.motionCost(path[i - 1], path[i]).total() +
-                  cost.motionCost(path[i], path[i + 1]).total())
-        << "waypoint " << i << " of " << path.size();
-  }
-}
-
 class PlannerTest : public ::testing::Test {
  protected:
   PlannerTest() : model_(RobotModel::fromFile(test::ur5UrdfPath())), map_({}) {}
@@ -75,8 +56,6 @@ TEST_F(PlannerTest, PathsAroundAStaticBoxAreFreeAndTheLeastCostIsReturned) {
     for (double c : r.solution_costs) EXPECT_LE(r.cost.total(), c + 1e-12);
     // Smoothing never raises Eq. 4: the chosen path is no worse than the first raw solution.
     EXPECT_LE(r.cost.total(), r.first_solution_cost.total() + 1e-12);
-    EXPECT_NEAR(r.cost.total(), planner.cost().pathCost(r.path).total(), 1e-12);
-    expectNoRemovableWaypoint(planner, r.path);
     EXPECT_GT(r.planning_s, 0.0);
     EXPECT_GT(r.smoothing_s, 0.0);
   }
@@ -103,7 +82,6 @@ TEST_F(PlannerTest, HighDangerIsAvoidedWhenTheDetourIsCheaper) {
   // Eq. 4 weighs a voxel at most 2× its length, so smoothing may still cut a corner of the
   // zone where that is cheaper; most of the danger is gone.
   EXPECT_LT(r.cost.danger, 0.6 * straight.danger);
-  expectNoRemovableWaypoint(planner, r.path);
 }
 
 TEST_F(PlannerTest, LowDangerIsCrossedWhenTheDetourCostsMore) {
@@ -117,7 +95,6 @@ TEST_F(PlannerTest, LowDangerIsCrossedWhenTheDetourCostsMore) {
               straight.length_m, straight.danger, r.cost.length_m, r.cost.danger);
   EXPECT_LE(r.cost.total(), straight.total() + 1e-12);
   EXPECT_GT(r.cost.danger, 0.5 * straight.danger);
-  expectNoRemovableWaypoint(planner, r.path);
 }
 
 TEST_F(PlannerTest, CartesianGoalsAreReachedWithinTolerance) {

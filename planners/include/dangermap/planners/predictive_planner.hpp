@@ -2,8 +2,7 @@
 /// @file
 /// The predictive planner of the paper (III-G): OMPL RRT-Connect in joint space against the
 /// obstacle voxels, several solutions within the budget, each shortcut with the Eq. 4 danger
-/// cost as the objective, the least-cost one returned without the inner waypoints that buy no
-/// lower exact cost (the arm stops at each). OMPL types stay out of this header.
+/// cost as the objective, the least-cost one returned. OMPL types stay out of this header.
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -91,10 +90,6 @@ struct PlanResult {
   /// less). With the danger objective, a solution shown to cost more than `path` before its
   /// evaluation ended has a lower bound on that total instead (still above `cost.total()`).
   std::vector<double> solution_costs;
-  /// Inner waypoints removed after the choice because the motion joining their neighbours is
-  /// free and its cost not above the two through them (exact Eq. 4 with the danger
-  /// objective, else joint length): the arm stops at every inner waypoint.
-  int waypoints_removed = 0;
   CostSplit first_solution_cost;  ///< Eq. 4 of the first solution before smoothing
   double first_solution_s = 0.0;  ///< time to the first solution
   double planning_s = 0.0;        ///< time in RRT-Connect, all runs
