@@ -233,6 +233,7 @@ struct CommonInputs {
   bool quiet = false;
   std::uint64_t seed = 1;
   double round_corners_rad = 0.0;  // TimeParameterizationConfig::blend_deviation_rad
+  bool remove_waypoints = false;   // PlannerConfig::remove_waypoints
 };
 
 // The flags both commands take, after their own; `in.out_dir` holds the default output
@@ -241,6 +242,9 @@ void addCommonFlags(Flags& flags, CommonInputs& in) {
   flags.option("--round-corners", "RAD",
                "round the paths' corners within RAD of the path (default 0: stop at them)",
                [&](const std::string& v) { in.round_corners_rad = std::stod(v); });
+  flags.toggle("--remove-waypoints",
+               "drop the planned paths' inner waypoints that buy no lower cost (default: keep)",
+               [&] { in.remove_waypoints = true; });
   flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
                [&](const std::string& v) { in.workcell_path = v; });
   flags.option("--threads", "N", "engine worker threads (default: all cores)",
@@ -297,6 +301,7 @@ int runSimExperiments(int argc, char** argv) {
   if (!names.empty()) cfg.experiments = names;
   cfg.seed = in.seed;
   cfg.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
+  cfg.loop.supervisor.planning.remove_waypoints = in.remove_waypoints;
   if (!in.config_path.empty()) cfg.loop.integrator = io::loadIntegratorConfig(in.config_path);
   if (in.threads >= 0) cfg.loop.integrator.num_threads = in.threads;
   cfg.loop.caution.keep_away_m = 0.10;
@@ -371,6 +376,7 @@ int runSimIntrusion(int argc, char** argv) {
   if (!flags.parse(argc, argv, 3)) return 0;
   cfg.seed = in.seed;
   cfg.experiment.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
+  cfg.experiment.loop.supervisor.planning.remove_waypoints = in.remove_waypoints;
   if (in.threads >= 0) cfg.experiment.loop.integrator.num_threads = in.threads;
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);

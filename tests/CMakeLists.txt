@@ -18,6 +18,8 @@ endif()
 file(GLOB PLANNERS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/planners/*.cpp)
 if(PLANNERS_TESTS)
   dangermap_add_test(test_planners SOURCES ${PLANNERS_TESTS} LIBS dangermap::planners)
+  # The planners' internal headers (path_smoothing.hpp), for tests of their steps.
+  target_include_directories(test_planners PRIVATE ${PROJECT_SOURCE_DIR}/planners/src)
 endif()
 
 file(GLOB HW_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hw/*.cpp)

@@ -130,4 +130,39 @@ void PathShortcutter::tryShortcut(const Point& a, const Point& b) {
   cumulative_ = std::move(nc);
 }
 
+int removeWaypointsNotRaisingValue(
+    std::vector<Eigen::VectorXd>& path,
+    const std::function<bool(const Eigen::VectorXd&, const Eigen::VectorXd&)>& motion_free,
+    const std::function<double(const Eigen::VectorXd&, const Eigen::VectorXd&)>& value) {
+  if (path.size() <= 2) return 0;
+  const int before = static_cast<int>(path.size());
+  // Each edge's value, computed once; a removal replaces two entries by one.
+  std::vector<double> edge(path.size() - 1);
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) edge[i] = value(path[i], path[i + 1]);
+  double total = 0.0;
+  for (double v : edge) total += v;
+  if (motion_free(path.front(), path.back())) {
+    const double direct = value(path.front(), path.back());
+    if (direct <= total) {
+      path = {path.front(), path.back()};
+      return before - 2;
+    }
+  }
+  bool removed = true;
+  while (removed && path.size() > 2) {
+    removed = false;
+    for (std::size_t i = 1; i + 1 < path.size(); ++i) {
+      if (!motion_free(path[i - 1], path[i + 1])) continue;
+      const double joined = value(path[i - 1], path[i + 1]);
+      if (joined > edge[i - 1] + edge[i]) continue;
+      path.erase(path.begin() + static_cast<std::ptrdiff_t>(i));
+      edge[i - 1] = joined;
+      edge.erase(edge.begin() + static_cast<std::ptrdiff_t>(i));
+      removed = true;
+      break;
+    }
+  }
+  return before - static_cast<int>(path.size());
+}
+
 }  // namespace dangermap::planners::detail

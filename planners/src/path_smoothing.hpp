@@ -78,4 +78,17 @@ class PathShortcutter {
   ShortcutStats stats_;
 };
 
+/// Removes waypoints while the path's value does not rise: first the direct start → goal
+/// motion, when it is free and its value is not above the path's; then, as long as one goes,
+/// the first inner waypoint whose neighbours connect by a free motion whose value is not above
+/// that of the two motions through it. Unlike a shortcut (which must lower the value by more
+/// than 1e-9, and which adds waypoints where it cuts edges partway) this takes ties: the arm
+/// stops at every inner waypoint, so one that buys no lower value costs time.
+/// `value(q0, q1)` is the objective of the motion q0 → q1 (the exact one: Eq. 4's total, or
+/// joint length), `motion_free` the planner's motion check. Returns the waypoints removed.
+int removeWaypointsNotRaisingValue(
+    std::vector<Eigen::VectorXd>& path,
+    const std::function<bool(const Eigen::VectorXd&, const Eigen::VectorXd&)>& motion_free,
+    const std::function<double(const Eigen::VectorXd&, const Eigen::VectorXd&)>& value);
+
 }  // namespace dangermap::planners::detail

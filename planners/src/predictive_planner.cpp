@@ -395,6 +395,26 @@ PlanResult PredictivePlanner::plan(const Eigen::VectorXd& start, const PlanningG
     }
   }
   result.path = std::move(smoothed[best].path());
+  // Then, if asked, the waypoints that buy no lower cost go (the arm stops at each inner
+  // one): with the danger objective by the exact Eq. 4, which the shortcuts above only
+  // estimated (they run on search_cost, and their partial shortcuts add waypoints), else by
+  // joint length.
+  if (cfg.remove_waypoints) {
+    const auto motion_free = [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+      return m.checker.motionFree(a, b);
+    };
+    const auto eq4 = [&m](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+      return m.cost.motionCost(a, b).total();
+    };
+    const auto joint_length = [](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+      return (b - a).norm();
+    };
+    result.waypoints_removed =
+        cfg.danger_objective
+            ? detail::removeWaypointsNotRaisingValue(result.path, motion_free, eq4)
+            : detail::removeWaypointsNotRaisingValue(result.path, motion_free, joint_length);
+    if (result.waypoints_removed > 0) result.cost = m.cost.pathCost(result.path);
+  }
   result.smoothing_s = since(ts);
   result.smoothing_cpu_s = threadCpuSeconds() - ts_cpu;
   result.joint_length_rad = jointPathLength(result.path);

@@ -33,6 +33,25 @@ void expectFreeAtFineResolution(const RobotModel& model, const engine::MapReader
   }
 }
 
+// No waypoint of the returned path could go without raising its Eq. 4 (the arm stops at
+// each): the direct motion is blocked or costs more, and so does every motion joining an
+// inner waypoint's neighbours.
+void expectNoRemovableWaypoint(const PredictivePlanner& planner, const JointPath& path) {
+  const auto& checker = planner.checker();
+  const auto& cost = planner.cost();
+  if (path.size() <= 2) return;
+  if (checker.motionFree(path.front(), path.back())) {
+    EXPECT_GT(cost.motionCost(path.front(), path.back()).total(), cost.pathCost(path).total());
+  }
+  for (std::size_t i = 1; i + 1 < path.size(); ++i) {
+    if (!checker.motionFree(path[i - 1], path[i + 1])) continue;
+    EXPECT_GT(cost.motionCost(path[i - 1], path[i + 1]).total(),
+              cost.motionCost(path[i - 1], path[i]).total() +
+                  cost.motionCost(path[i], path[i + 1]).total())
+        << "waypoint " << i << " of " << path.size();
+  }
+}
+
 class PlannerTest : public ::testing::Test {
  protected:
   PlannerTest() : model_(RobotModel::fromFile(test::ur5UrdfPath())), map_({}) {}
@@ -95,6 +114,48 @@ TEST_F(PlannerTest, LowDangerIsCrossedWhenTheDetourCostsMore) {
               straight.length_m, straight.danger, r.cost.length_m, r.cost.danger);
   EXPECT_LE(r.cost.total(), straight.total() + 1e-12);
   EXPECT_GT(r.cost.danger, 0.5 * straight.danger);
+}
+
+// remove_waypoints: the same queries (same seed, so the same path before the removal) with
+// and without it, round the box and round a high-danger band, each planner kind.
+TEST_F(PlannerTest, RemovingWaypointsLeavesNoneThatBuyNothingAndNeverRaisesTheCost) {
+  int removed = 0;
+  for (const bool danger_band : {false, true}) {
+    engine::DangerMap map({});
+    if (danger_band) {
+      test::addDangerBox(map, {0.2, -0.45, 0.4}, {1.0, 0.45, 0.6}, 0.999f);
+    } else {
+      test::addOccupiedBox(map, {0.35, -0.1, 0.0}, {0.7, 0.1, 0.45});
+    }
+    for (const bool danger_objective : {true, false}) {
+      PlannerConfig off;
+      off.avoid_run_time_s = 0.5;
+      off.planning_time_s = 10.0;
+      off.danger_objective = danger_objective;
+      PlannerConfig on = off;
+      on.remove_waypoints = true;
+      PredictivePlanner plain(model_, map, off), pruning(model_, map, on);
+      for (int query = 0; query < 2; ++query) {
+        const PlanResult a = plain.plan(sideA(), PlanningGoal::atJoints(sideB()));
+        const PlanResult b = pruning.plan(sideA(), PlanningGoal::atJoints(sideB()));
+        ASSERT_TRUE(a.ok() && b.ok());
+        EXPECT_EQ(a.waypoints_removed, 0);
+        EXPECT_EQ(b.path.size() + static_cast<std::size_t>(b.waypoints_removed), a.path.size());
+        EXPECT_EQ(b.path.front(), a.path.front());
+        EXPECT_EQ(b.path.back(), a.path.back());
+        EXPECT_NEAR(b.cost.total(), pruning.cost().pathCost(b.path).total(), 1e-12);
+        expectFreeAtFineResolution(model_, map, b.path);
+        if (danger_objective) {
+          EXPECT_LE(b.cost.total(), a.cost.total() + 1e-12);
+          expectNoRemovableWaypoint(pruning, b.path);
+        } else {
+          EXPECT_LE(jointPathLength(b.path), jointPathLength(a.path) + 1e-12);
+        }
+        removed += b.waypoints_removed;
+      }
+    }
+  }
+  std::printf("waypoints removed over the 8 queries: %d\n", removed);
 }
 
 TEST_F(PlannerTest, CartesianGoalsAreReachedWithinTolerance) {

@@ -2,7 +2,8 @@
 /// @file
 /// The predictive planner of the paper (III-G): OMPL RRT-Connect in joint space against the
 /// obstacle voxels, several solutions within the budget, each shortcut with the Eq. 4 danger
-/// cost as the objective, the least-cost one returned. OMPL types stay out of this header.
+/// cost as the objective, the least-cost one returned (optionally without the inner waypoints
+/// that buy no lower exact cost: remove_waypoints). OMPL types stay out of this header.
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -41,6 +42,13 @@ struct PlannerConfig {
   int screening_shortcut_attempts = 4;
   /// Shortcutting stops after this many attempts in a row were not taken (0: never).
   int shortcut_patience = 10;
+  /// After the choice, drop the inner waypoints that buy no lower cost (the arm stops at
+  /// each): the direct motion when it is free and costs no more, then any inner waypoint whose
+  /// neighbours connect by a free motion costing no more than the two through it; by the
+  /// exact Eq. 4 with the danger objective (the shortcuts only estimate it, on search_cost),
+  /// else by joint length. Off by default: in `sim intrusion` the arm, no longer stopping at
+  /// its waypoints, is faster where the hand appears, and 2 of 20 trials ended in a contact.
+  bool remove_waypoints = false;
   bool danger_objective = true;        ///< smooth and pick by Eq. 4 (false: by joint path length)
   double position_tolerance_m = 0.01;  ///< Cartesian goals (Table I)
   double orientation_tolerance_rad = 0.1;  ///< Cartesian goals (Table I)
@@ -90,6 +98,8 @@ struct PlanResult {
   /// less). With the danger objective, a solution shown to cost more than `path` before its
   /// evaluation ended has a lower bound on that total instead (still above `cost.total()`).
   std::vector<double> solution_costs;
+  /// Inner waypoints removed after the choice (PlannerConfig::remove_waypoints).
+  int waypoints_removed = 0;
   CostSplit first_solution_cost;  ///< Eq. 4 of the first solution before smoothing
   double first_solution_s = 0.0;  ///< time to the first solution
   double planning_s = 0.0;        ///< time in RRT-Connect, all runs
