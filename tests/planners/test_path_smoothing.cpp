@@ -1,5 +1,5 @@
-// removeWaypointsNotRaisingValue: the last step of the predictive planner's smoothing, on
-// paths in a plane, against what each case must leave.
+// removeWaypointsNotRaisingValue, the planners' optional last step of smoothing
+// (PlannerConfig::remove_waypoints), on paths in a plane, against what each case must leave.
 #include <gtest/gtest.h>
 
 #include <cmath>
