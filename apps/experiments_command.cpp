@@ -86,6 +86,8 @@ nlohmann::json reportJson(const hw::sim::ExperimentsReport& r) {
         {"escapes", e.escapes},
         {"reflex_blocked", e.reflex_blocked},
         {"reflex_blocked_s", e.reflex_blocked_s},
+        {"ssm_limited_s", e.ssm_limited_s},
+        {"ssm_stopped_s", e.ssm_stopped_s},
         {"replans", e.replans},
         {"plan_failures", e.plan_failures},
         {"contacts", e.contacts},
@@ -234,6 +236,7 @@ struct CommonInputs {
   std::uint64_t seed = 1;
   double round_corners_rad = 0.0;  // TimeParameterizationConfig::blend_deviation_rad
   bool remove_waypoints = false;   // PlannerConfig::remove_waypoints
+  bool ssm = false;                // SupervisorConfig::speed_separation.enabled
 };
 
 // The flags both commands take, after their own; `in.out_dir` holds the default output
@@ -245,6 +248,10 @@ void addCommonFlags(Flags& flags, CommonInputs& in) {
   flags.toggle("--remove-waypoints",
                "drop the planned paths' inner waypoints that buy no lower cost (default: keep)",
                [&] { in.remove_waypoints = true; });
+  flags.toggle("--ssm",
+               "limit the paths' speed by ISO/TS 15066 speed and separation monitoring "
+               "(default: off, the reflex alone)",
+               [&] { in.ssm = true; });
   flags.option("--workcell", "FILE", "workcell YAML (default config/workcells/paper.yaml)",
                [&](const std::string& v) { in.workcell_path = v; });
   flags.option("--threads", "N", "engine worker threads (default: all cores)",
@@ -302,6 +309,7 @@ int runSimExperiments(int argc, char** argv) {
   cfg.seed = in.seed;
   cfg.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
   cfg.loop.supervisor.planning.remove_waypoints = in.remove_waypoints;
+  cfg.loop.supervisor.speed_separation.enabled = in.ssm;
   if (!in.config_path.empty()) cfg.loop.integrator = io::loadIntegratorConfig(in.config_path);
   if (in.threads >= 0) cfg.loop.integrator.num_threads = in.threads;
   cfg.loop.caution.keep_away_m = 0.10;
@@ -377,6 +385,7 @@ int runSimIntrusion(int argc, char** argv) {
   cfg.seed = in.seed;
   cfg.experiment.loop.supervisor.timing.blend_deviation_rad = in.round_corners_rad;
   cfg.experiment.loop.supervisor.planning.remove_waypoints = in.remove_waypoints;
+  cfg.experiment.loop.supervisor.speed_separation.enabled = in.ssm;
   if (in.threads >= 0) cfg.experiment.loop.integrator.num_threads = in.threads;
   const hw::sim::WorkcellConfig workcell = loadWorkcell(in);
   std::filesystem::create_directories(in.out_dir);

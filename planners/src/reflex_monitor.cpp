@@ -140,6 +140,35 @@ void ReflexConfig::validate() const {
   }
 }
 
+void SpeedSeparationConfig::validate() const {
+  for (const auto& [name, v] : {std::pair<const char*, double>{"reaction_time_s", reaction_time_s},
+                                {"unmeasured_human_speed_m_s", unmeasured_human_speed_m_s},
+                                {"min_human_speed_m_s", min_human_speed_m_s},
+                                {"intrusion_m", intrusion_m},
+                                {"uncertainty_m", uncertainty_m}}) {
+    if (!finiteNonNegative(v)) {
+      throw makeError("SpeedSeparationConfig: ", name, " must be finite and >= 0, got ", v);
+    }
+  }
+}
+
+double ssmSpeedScale(const SpeedSeparationConfig& config, double distance_m, double human_speed_m_s,
+                     double robot_speed_m_s, double braking_time_s) {
+  const double v_h = std::max(0.0, human_speed_m_s);
+  const double v_r = std::max(0.0, robot_speed_m_s);
+  const double t_b = std::max(0.0, braking_time_s);
+  // S_p(s) − D = a·s² + b·s + k, increasing in s ≥ 0 (a, b ≥ 0).
+  const double a = 0.5 * v_r * t_b;
+  const double b = v_h * t_b + v_r * config.reaction_time_s;
+  const double k =
+      v_h * config.reaction_time_s + config.intrusion_m + config.uncertainty_m - distance_m;
+  if (!(k < 0.0)) return 0.0;  // too near even at rest (also for a NaN distance)
+  if (a + b + k <= 0.0) return 1.0;
+  // The positive root; b > 0 or a > 0 here. Written to avoid cancellation for small a.
+  const double s = (-2.0 * k) / (b + std::sqrt(b * b - 4.0 * a * k));
+  return std::clamp(s, 0.0, 1.0);
+}
+
 ReflexMonitor::ReflexMonitor(const ReflexConfig& config) : config_((config.validate(), config)) {}
 
 double ReflexMonitor::paperRisk(double speed_m_s, double distance_m, double gamma) {

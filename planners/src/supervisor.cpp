@@ -61,6 +61,7 @@ void SupervisorConfig::validate() const {
   planning.validate();
   timing.validate();
   reflex_monitor.validate();
+  speed_separation.validate();
   tracker.validate();
   const auto positive = [](const char* name, double v) {
     if (!(v > 0.0) || !std::isfinite(v)) {
@@ -578,6 +579,60 @@ struct Supervisor::Impl {
     }
   }
 
+  // Speed and separation monitoring: the largest scale of the path's speed (the unscaled
+  // joint speeds `qd_path` at `fb.q`) that keeps every tracked obstacle of the last
+  // assessment beyond its protective separation. v_r is the speed towards the obstacle of
+  // the body point nearest it, from the body's rigid motion (the velocity of a point on a
+  // link's axis is affine along it); T_b the time the leading joint takes to brake at
+  // stop_decel_rad_s2 (how the scaled path slows).
+  std::vector<Eigen::Isometry3d> poses_ahead;
+  std::vector<kernels::CapsuleD> body_ahead;
+  double ssmScale(const RobotFeedback& fb, const Eigen::VectorXd& qd_path) {
+    const SpeedSeparationConfig& c = config.speed_separation;
+    if (assessment.obstacles.empty() || body.empty()) return 1.0;
+    constexpr double kDt = 1e-3;
+    model.forwardKinematics(fb.q + kDt * qd_path, poses_ahead);
+    model.collisionCapsules(poses_ahead, 0.0, body_ahead);
+    const double braking_s = maxAbs(qd_path) / config.stop_decel_rad_s2;
+    double scale = 1.0;
+    for (const ObstacleRisk& r : assessment.obstacles) {
+      const TrackedObstacle* ob = nullptr;
+      for (const TrackedObstacle& t : tracker.obstacles()) {
+        if (t.id == r.obstacle_id) ob = &t;
+      }
+      const bool measured = ob != nullptr && ob->has_velocity &&
+                            ob->observations >= config.reflex_monitor.min_observations_for_velocity;
+      // A fragment too small for the tracker ever to measure its velocity (flying pixels,
+      // `ReflexConfig::new_obstacle_min_voxels`) counts as still, as for the reflex's
+      // new-obstacle guard; the 5 cm guard and Z_d + Z_r still keep the arm off it.
+      const bool fragment =
+          ob != nullptr && ob->voxels.size() < config.reflex_monitor.new_obstacle_min_voxels;
+      const double v_h = measured || fragment ? std::max(r.speed_m_s, c.min_human_speed_m_s)
+                                              : c.unmeasured_human_speed_m_s;
+      // The body point nearest the obstacle: on the capsule whose surface it lies on.
+      std::size_t cap = 0;
+      double best = std::numeric_limits<double>::infinity();
+      double t_best = 0.0;
+      for (std::size_t k = 0; k < body.size(); ++k) {
+        const auto& b = body[k];
+        const double t = kernels::closestSegmentParameter<double>(r.nearest_robot_point, b.a, b.b);
+        const double d =
+            std::abs((b.a + t * (b.b - b.a) - r.nearest_robot_point).norm() - b.radius);
+        if (d < best) {
+          best = d;
+          cap = k;
+          t_best = t;
+        }
+      }
+      const Eigen::Vector3d va = (body_ahead[cap].a - body[cap].a) / kDt;
+      const Eigen::Vector3d vb = (body_ahead[cap].b - body[cap].b) / kDt;
+      const Eigen::Vector3d v = (1.0 - t_best) * va + t_best * vb;
+      const double v_r = std::max(0.0, -v.dot(r.away));  // `away` points obstacle → body
+      scale = std::min(scale, ssmSpeedScale(c, r.distance_m, v_h, v_r, braking_s));
+    }
+    return scale;
+  }
+
   SupervisorCommand tick(double now, const RobotFeedback& fb);
 };
 
@@ -642,9 +697,10 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
     time_scale = std::clamp(target, 0.0, 1.0);
   }
 
-  // The reflex layer: at control rate, overriding everything else.
+  // The reflex layer: at control rate, overriding everything else. Speed and separation
+  // monitoring uses the same assessment.
+  if (config.reflex || config.speed_separation.enabled) assessReflex(fb);
   if (config.reflex) {
-    assessReflex(fb);
     if (assessment.reflexive) {
       switch (state) {
         case SupervisorState::kPlanning:
@@ -703,8 +759,18 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
       break;
     }
     case SupervisorState::kExecuting: {
-      tau += dt * time_scale;
+      double scale = time_scale;
       Eigen::VectorXd q_ref, qd_ref, qdd_ref;
+      if (config.speed_separation.enabled) {
+        trajectory.sample(tau, q_ref, qd_ref, qdd_ref);
+        const double ssm = ssmScale(fb, qd_ref);
+        if (MotionRecord* m = motion(); m != nullptr && ssm < 1.0) {
+          m->ssm_limited_s += dt;
+          if (ssm == 0.0) m->ssm_stopped_s += dt;
+        }
+        scale = std::min(scale, ssm);
+      }
+      tau += dt * scale;
       trajectory.sample(tau, q_ref, qd_ref, qdd_ref);
       if (tau >= trajectory.duration() && maxAbs(fb.q - *goal) < config.goal_tolerance_rad) {
         if (MotionRecord* m = motion()) {
@@ -731,7 +797,7 @@ SupervisorCommand Supervisor::Impl::tick(double now, const RobotFeedback& fb) {
           break;
         }
       }
-      out = speedCommand(time_scale * qd_ref + config.position_gain_per_s * (q_ref - fb.q),
+      out = speedCommand(scale * qd_ref + config.position_gain_per_s * (q_ref - fb.q),
                          config.stop_decel_rad_s2);
       break;
     }

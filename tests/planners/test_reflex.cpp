@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "dangermap/error.hpp"
@@ -363,6 +364,66 @@ TEST(ReflexMonitor, IsoSeparationDistanceMatchesTheReferenceFigures) {
   bad = {};
   bad.iso_stopping_time_s = -1.0;
   EXPECT_THROW(ReflexMonitor{bad}, Error);
+}
+
+// S_p(s) of SpeedSeparationConfig's formula, written out term by term.
+double protectiveAtScale(const SpeedSeparationConfig& c, double s, double v_h, double v_r,
+                         double t_b) {
+  const double s_h = v_h * (c.reaction_time_s + s * t_b);  // the person, reaction and braking
+  const double s_r = s * v_r * c.reaction_time_s;          // the arm before it starts to brake
+  const double s_s = 0.5 * (s * v_r) * (s * t_b);          // the arm braking evenly to rest
+  return s_h + s_r + s_s + c.intrusion_m + c.uncertainty_m;
+}
+
+TEST(SpeedSeparation, ScaleIsTheLargestThatKeepsTheProtectiveSeparation) {
+  const SpeedSeparationConfig c;  // T_r 0.1 s, C 0, Z 0.06 m
+  // Far: full speed. Within v_h·T_r + C + Z even at rest: standstill.
+  EXPECT_EQ(ssmSpeedScale(c, 2.0, 0.5, 1.0, 0.2), 1.0);
+  EXPECT_EQ(ssmSpeedScale(c, 0.06 + 0.5 * 0.1, 0.5, 1.0, 0.2), 0.0);
+  EXPECT_EQ(ssmSpeedScale(c, 0.05, 0.0, 0.0, 0.0), 0.0);
+  EXPECT_EQ(ssmSpeedScale(c, std::nan(""), 0.0, 1.0, 0.2), 0.0);
+  // An arm that does not move towards a still obstacle keeps its speed down to C + Z.
+  EXPECT_EQ(ssmSpeedScale(c, 0.061, 0.0, 0.0, 0.3), 1.0);
+  // In between, S_p at the scale is the separation, and any faster is too near.
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int between = 0;
+  for (int i = 0; i < 500; ++i) {
+    SpeedSeparationConfig ci;
+    ci.reaction_time_s = 0.2 * u(rng);
+    ci.intrusion_m = 0.1 * u(rng);
+    ci.uncertainty_m = 0.1 * u(rng);
+    const double d = 1.2 * u(rng), v_h = 2.0 * u(rng), v_r = 2.0 * u(rng), t_b = 0.4 * u(rng);
+    const double s = ssmSpeedScale(ci, d, v_h, v_r, t_b);
+    ASSERT_GE(s, 0.0);
+    ASSERT_LE(s, 1.0);
+    if (s > 0.0) {
+      EXPECT_LE(protectiveAtScale(ci, s, v_h, v_r, t_b), d + 1e-12);
+    }
+    if (s < 1.0) {
+      EXPECT_GT(protectiveAtScale(ci, std::min(1.0, s + 1e-6), v_h, v_r, t_b), d);
+    }
+    if (s > 0.0 && s < 1.0) {
+      ++between;
+      EXPECT_NEAR(protectiveAtScale(ci, s, v_h, v_r, t_b), d, 1e-12);
+    }
+  }
+  EXPECT_GT(between, 50);
+  // Nearer, a faster person or a faster arm: never a higher scale.
+  double last = 1.0;
+  for (double d = 1.0; d > 0.0; d -= 0.01) {
+    const double s = ssmSpeedScale(c, d, 0.8, 1.2, 0.15);
+    EXPECT_LE(s, last);
+    last = s;
+  }
+  EXPECT_GE(ssmSpeedScale(c, 0.4, 0.5, 1.0, 0.2), ssmSpeedScale(c, 0.4, 1.0, 1.0, 0.2));
+  EXPECT_GE(ssmSpeedScale(c, 0.4, 0.5, 1.0, 0.2), ssmSpeedScale(c, 0.4, 0.5, 2.0, 0.2));
+  SpeedSeparationConfig bad;
+  bad.reaction_time_s = -0.1;
+  EXPECT_THROW(bad.validate(), Error);
+  bad = {};
+  bad.unmeasured_human_speed_m_s = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(bad.validate(), Error);
 }
 
 // The block-pruned nearest-voxel search against the plain scan of every voxel and capsule

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 #include <thread>
@@ -666,6 +667,120 @@ TEST_F(SupervisorTest, MapClearanceWidensTheCapsulesAgainstObstaclesOnly) {
   CollisionCheckerConfig bad = base;
   bad.map_clearance_m = -0.1;
   EXPECT_THROW(bad.validate(), Error);
+}
+
+// Speed and separation monitoring alone (no reflex, no remaining-path check): the arm is
+// headed for a still obstacle that appears on its way.
+TEST_F(SupervisorTest, SpeedSeparationStopsTheArmShortOfAStillObstacleOnItsWay) {
+  SupervisorConfig c = reflexOnly();
+  c.reflex = false;
+  for (const bool ssm : {false, true}) {
+    SCOPED_TRACE(ssm ? "speed and separation monitoring" : "none");
+    reset();
+    c.speed_separation.enabled = ssm;
+    Supervisor sup(model_, c);
+    sup.setGoal(q_goal_, t_);
+    runUntilMoved(sup, 0.2);
+    ASSERT_EQ(sup.state(), SupervisorState::kExecuting);
+    Eigen::VectorXd q_ahead = arm_.q;
+    q_ahead(0) += 0.6;  // where the tool will be 0.6 rad on
+    const Eigen::Vector3d at = model_.toolPose(q_ahead).translation();
+    const auto keys =
+        boxKeys(at - Eigen::Vector3d::Constant(0.06), at + Eigen::Vector3d::Constant(0.06));
+    double nearest = std::numeric_limits<double>::infinity();
+    run(
+        sup, t_ + 3.0, true, [&](double) { return keys; },
+        [&] {
+          for (const auto& ob : sup.tracker().obstacles()) {
+            Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+            T.translation() = ob.bounds.center();
+            for (const auto& cap : model_.collisionCapsules(arm_.q)) {
+              nearest = std::min(nearest, kernels::capsuleBoxDistance<double>(
+                                              cap, Eigen::Vector3d(ob.bounds.sizes()), T));
+            }
+          }
+          return false;
+        });
+    const MotionRecord& m = sup.motions()[0];
+    if (!ssm) {  // it drives through
+      EXPECT_TRUE(m.reached);
+      EXPECT_LT(nearest, 0.0);
+      EXPECT_EQ(m.ssm_limited_s, 0.0);
+      continue;
+    }
+    EXPECT_FALSE(m.reached);
+    EXPECT_EQ(sup.state(), SupervisorState::kExecuting);
+    // It slows down to (all but) standstill near Z_d + Z_r = 6 cm from the still obstacle.
+    EXPECT_GT(nearest, 0.04);
+    EXPECT_LT(nearest, 0.15);
+    EXPECT_LT(arm_.qd.cwiseAbs().maxCoeff(), 0.05);
+    EXPECT_GT(m.ssm_limited_s, 1.0);
+    // The obstacle goes: the arm goes on to the goal.
+    runToIdle(sup, t_ + 20.0);
+    EXPECT_TRUE(sup.motions()[0].reached);
+  }
+}
+
+// An obstacle whose velocity is not yet measured counts as a person at walking speed
+// (1.6 m/s): near the arm it stops the path until the tracker has measured it; a fragment too
+// small ever to be measured counts as still.
+TEST_F(SupervisorTest, SpeedSeparationHoldsForANewObstacleButNotForAFragment) {
+  SupervisorConfig c = reflexOnly();
+  c.reflex = false;
+  c.speed_separation.enabled = true;
+  for (const bool fragment : {false, true}) {
+    SCOPED_TRACE(fragment ? "two-voxel fragment" : "hand-sized cluster");
+    reset();
+    Supervisor sup(model_, c);
+    startMoving(sup);
+    const Eigen::Vector3d above =
+        model_.toolPose(arm_.q).translation() + Eigen::Vector3d(0, 0, 0.3);
+    auto keys =
+        boxKeys(above - Eigen::Vector3d::Constant(0.06), above + Eigen::Vector3d::Constant(0.06));
+    ASSERT_GE(keys.size(), 8u);
+    if (fragment) keys.resize(2);
+    const double appear = t_;
+    run(
+        sup, appear + 0.06, true, [&](double) { return keys; }, [] { return false; });
+    // Within v_h·T_r + Z_d + Z_r = 0.22 m of the body, not within the 6 cm of a still one.
+    const double d = sup.lastAssessment().min_distance_m;
+    ASSERT_GT(d, 0.07);
+    ASSERT_LT(d, 0.2);
+    const MotionRecord& m = sup.motions()[0];
+    if (fragment) {
+      EXPECT_EQ(m.ssm_stopped_s, 0.0);
+      EXPECT_GT(arm_.qd.cwiseAbs().maxCoeff(), 0.3);
+    } else {
+      EXPECT_GT(m.ssm_stopped_s, 0.03);
+    }
+    // Measured still, it holds the path up no longer.
+    run(
+        sup, appear + 0.4, true, [&](double) { return keys; }, [] { return false; });
+    EXPECT_GT(arm_.qd.cwiseAbs().maxCoeff(), 0.3);
+    runToIdle(sup, t_ + 20.0);
+    EXPECT_TRUE(sup.motions()[0].reached);
+  }
+}
+
+TEST_F(SupervisorTest, SpeedSeparationLeavesTheMotionAsItIsAwayFromObstacles) {
+  // A still obstacle 1 m above the arm's reach.
+  const auto keys = boxKeys(Eigen::Vector3d(-0.1, -0.1, 1.9), Eigen::Vector3d(0.1, 0.1, 2.1));
+  std::vector<double> times;
+  for (const bool ssm : {false, true}) {
+    reset();
+    SupervisorConfig c = config();
+    c.speed_separation.enabled = ssm;
+    Supervisor sup(model_, c);
+    sup.setGoal(q_goal_, t_);
+    run(
+        sup, 20.0, true, [&](double) { return keys; },
+        [&] { return sup.state() == SupervisorState::kIdle; });
+    ASSERT_TRUE(sup.motions()[0].reached);
+    EXPECT_EQ(sup.motions()[0].ssm_limited_s, 0.0);
+    EXPECT_FALSE(sup.lastAssessment().obstacles.empty());
+    times.push_back(sup.motions()[0].executionTime());
+  }
+  EXPECT_EQ(times[0], times[1]);
 }
 
 TEST(SupervisorConfigTest, RejectsBadValues) {

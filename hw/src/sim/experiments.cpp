@@ -292,6 +292,8 @@ ExperimentsReport runExperiments(const WorkcellConfig& workcell, const Experimen
       res.escapes += m.escapes;
       res.reflex_blocked += m.reflex_blocked;
       res.reflex_blocked_s += m.reflex_blocked_s;
+      res.ssm_limited_s += m.ssm_limited_s;
+      res.ssm_stopped_s += m.ssm_stopped_s;
       res.replans += m.replans;
       res.plan_failures += m.plan_failures;
     }

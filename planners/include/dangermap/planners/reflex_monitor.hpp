@@ -69,6 +69,35 @@ struct ReflexConfig {
   void validate() const;
 };
 
+/// ISO/TS 15066 speed and separation monitoring as a limit on the planned motion's speed
+/// (`SupervisorConfig::speed_separation`, off by default): while executing a path the
+/// supervisor runs the path's time at the largest scale s ∈ [0, 1] for which, against every
+/// tracked obstacle, the protective separation distance
+///     S_p(s) = v_h·(T_r + s·T_b) + s·v_r·T_r + s²·v_r·T_b / 2 + C + Z
+/// is no more than the separation D. v_r is the speed of the body point nearest the obstacle
+/// towards it on the unscaled path, T_b the time the unscaled joint speeds take to brake at the
+/// supervisor's ordinary deceleration (both scale with s), v_h the obstacle's closing speed.
+/// The reflex (`ReflexConfig`) still overrides it.
+struct SpeedSeparationConfig {
+  bool enabled = false;
+  double reaction_time_s = 0.1;  ///< T_r: from the hand moving to the arm starting to slow
+  /// v_h of an obstacle whose velocity is not yet measured (ISO/TS 15066 and ISO 13855's
+  /// walking speed of a person's body).
+  double unmeasured_human_speed_m_s = 1.6;
+  double min_human_speed_m_s = 0.0;  ///< floor on a measured closing speed
+  double intrusion_m = 0.0;          ///< C (ISO 13855); 0: the cameras see the hand itself
+  double uncertainty_m = 0.06;       ///< Z_d + Z_r: position uncertainty of sensing and robot
+  /// Throws dangermap::Error naming the bad value.
+  void validate() const;
+};
+
+/// The largest s ∈ [0, 1] with S_p(s) ≤ `distance_m` (formula at `SpeedSeparationConfig`):
+/// 0 when even a stopped arm is too near (v_h·T_r + C + Z ≥ D), 1 when the full speed keeps
+/// the separation. `robot_speed_m_s` is v_r (towards the obstacle, ≥ 0) and `braking_time_s`
+/// T_b, both at s = 1.
+double ssmSpeedScale(const SpeedSeparationConfig& config, double distance_m, double human_speed_m_s,
+                     double robot_speed_m_s, double braking_time_s);
+
 /// The risk of one obstacle.
 struct ObstacleRisk {
   int obstacle_id = 0;

@@ -24,6 +24,8 @@
 ///     any ──no fresh robot state──▶ stopped ──state back──▶ holding
 ///     any moving state ──map older than map_slowdown_after_s──▶ slows down; older than
 ///                        map_stop_after_s──▶ holding (stale map) until a fresh map
+///     executing ──an obstacle within the ISO/TS 15066 protective separation (optional,
+///                        `speed_separation`)──▶ the path runs slower, down to standstill
 ///
 /// Fail-safe by construction: every cycle returns a command, and every path that lacks what
 /// it needs (robot state, a fresh map, a plan) returns a stop.
@@ -90,7 +92,12 @@ struct SupervisorConfig {
   /// are rounded where the rounded motion passes the remaining-path check against the map
   /// the plan is accepted on (later remaining-path checks test the path's straight motions).
   TimeParameterizationConfig timing;
-  ReflexConfig reflex_monitor;        ///< Eq. 2–3, γ = 1.5, T = 1, 5 cm guard
+  ReflexConfig reflex_monitor;  ///< Eq. 2–3, γ = 1.5, T = 1, 5 cm guard
+  /// ISO/TS 15066 speed and separation monitoring of the executed path (off by default): the
+  /// path's time runs slower, down to standstill, as tracked obstacles come near the body
+  /// points moving towards them (see `SpeedSeparationConfig`). The obstacles are assessed
+  /// every cycle also with `reflex` off.
+  SpeedSeparationConfig speed_separation;
   ObstacleTrackerConfig tracker;      ///< clusters of the voxels occupied now
   double position_gain_per_s = 8.0;   ///< tracking law: qd = qd_ref + gain·(q_ref − q)
   double goal_tolerance_rad = 0.01;   ///< per joint, for "goal reached"
@@ -175,6 +182,10 @@ struct MotionRecord {
   int reflex_blocked = 0;
   /// Time spent so held, seconds (the supervisor's clock).
   double reflex_blocked_s = 0.0;
+  /// Time executing with the path's speed limited by speed and separation monitoring
+  /// (scale < 1), seconds, and the part of it at standstill (scale 0).
+  double ssm_limited_s = 0.0;
+  double ssm_stopped_s = 0.0;
   double min_obstacle_distance_m = 1e9;  ///< body to tracked obstacles, as monitored
   bool reached = false;
   /// Execution time: from the first motion to the goal, seconds (−1 while under way).

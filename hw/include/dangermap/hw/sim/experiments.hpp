@@ -119,6 +119,10 @@ struct ExperimentResult {
   int escapes = 0;                ///< escapes started
   int reflex_blocked = 0;         ///< holds with the back-track and every escape blocked
   double reflex_blocked_s = 0.0;  ///< simulated seconds so held
+  /// Simulated seconds executing with the speed limited by speed and separation monitoring
+  /// (`SupervisorConfig::speed_separation`), and of those at standstill.
+  double ssm_limited_s = 0.0;
+  double ssm_stopped_s = 0.0;
   int replans = 0;
   int plan_failures = 0;
   std::uint64_t contacts = 0;              ///< contact onsets recorded by the controller
