@@ -505,6 +505,24 @@ struct Supervisor::Impl {
     holdFor(HoldReason::kReflexBlocked, now, std::move(what));
   }
 
+  // The capsule of `body` whose surface is nearest to the body point p (body.size() with no
+  // body), and p's parameter along that capsule's axis in `t_axis`.
+  std::size_t capsuleAt(const Eigen::Vector3d& p, double* t_axis = nullptr) const {
+    std::size_t found = body.size();
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t c = 0; c < body.size(); ++c) {
+      const auto& cap = body[c];
+      const double t = kernels::closestSegmentParameter<double>(p, cap.a, cap.b);
+      const double d = std::abs((cap.a + t * (cap.b - cap.a) - p).norm() - cap.radius);
+      if (d < best) {
+        best = d;
+        found = c;
+        if (t_axis != nullptr) *t_axis = t;
+      }
+    }
+    return found;
+  }
+
   // The escape's body point and direction from the last assessment: the body point nearest
   // to the worst obstacle, fixed in its link.
   void aimEscape() {
@@ -513,16 +531,8 @@ struct Supervisor::Impl {
     if (assessment.worst >= 0) {
       const Eigen::Vector3d p =
           assessment.obstacles[static_cast<std::size_t>(assessment.worst)].nearest_robot_point;
-      double best = std::numeric_limits<double>::infinity();
-      for (std::size_t c = 0; c < body.size(); ++c) {
-        const auto& cap = body[c];
-        const double t = kernels::closestSegmentParameter<double>(p, cap.a, cap.b);
-        const double d = std::abs((cap.a + t * (cap.b - cap.a) - p).norm() - cap.radius);
-        if (d < best) {
-          best = d;
-          escape_link = model.collisionModel()[c].link;
-        }
-      }
+      const std::size_t c = capsuleAt(p);
+      if (c < body.size()) escape_link = model.collisionModel()[c].link;
       escape_point_link = poses[static_cast<std::size_t>(escape_link)].inverse() * p;
     }
   }
@@ -610,20 +620,8 @@ struct Supervisor::Impl {
       const double v_h = measured || fragment ? std::max(r.speed_m_s, c.min_human_speed_m_s)
                                               : c.unmeasured_human_speed_m_s;
       // The body point nearest the obstacle: on the capsule whose surface it lies on.
-      std::size_t cap = 0;
-      double best = std::numeric_limits<double>::infinity();
       double t_best = 0.0;
-      for (std::size_t k = 0; k < body.size(); ++k) {
-        const auto& b = body[k];
-        const double t = kernels::closestSegmentParameter<double>(r.nearest_robot_point, b.a, b.b);
-        const double d =
-            std::abs((b.a + t * (b.b - b.a) - r.nearest_robot_point).norm() - b.radius);
-        if (d < best) {
-          best = d;
-          cap = k;
-          t_best = t;
-        }
-      }
+      const std::size_t cap = capsuleAt(r.nearest_robot_point, &t_best);
       const Eigen::Vector3d va = (body_ahead[cap].a - body[cap].a) / kDt;
       const Eigen::Vector3d vb = (body_ahead[cap].b - body[cap].b) / kDt;
       const Eigen::Vector3d v = (1.0 - t_best) * va + t_best * vb;
