@@ -183,7 +183,8 @@ struct MotionRecord {
   /// Time spent so held, seconds (the supervisor's clock).
   double reflex_blocked_s = 0.0;
   /// Time executing with the path's speed limited by speed and separation monitoring
-  /// (scale < 1), seconds, and the part of it at standstill (scale 0).
+  /// (scale < 1), seconds, and the part of it at scale 0 exactly (the path's time stopped; an
+  /// arm creeping up to the separation is held at a scale that only tends to 0).
   double ssm_limited_s = 0.0;
   double ssm_stopped_s = 0.0;
   double min_obstacle_distance_m = 1e9;  ///< body to tracked obstacles, as monitored

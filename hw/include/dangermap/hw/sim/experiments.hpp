@@ -120,7 +120,7 @@ struct ExperimentResult {
   int reflex_blocked = 0;         ///< holds with the back-track and every escape blocked
   double reflex_blocked_s = 0.0;  ///< simulated seconds so held
   /// Simulated seconds executing with the speed limited by speed and separation monitoring
-  /// (`SupervisorConfig::speed_separation`), and of those at standstill.
+  /// (`SupervisorConfig::speed_separation`), and of those at scale 0 (`MotionRecord`).
   double ssm_limited_s = 0.0;
   double ssm_stopped_s = 0.0;
   int replans = 0;
