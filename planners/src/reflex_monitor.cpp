@@ -107,6 +107,10 @@ void nearestVoxel(const std::vector<kernels::CapsuleD>& body, const TrackedObsta
 
 }  // namespace
 
+bool velocityMeasured(const TrackedObstacle& obstacle, const ReflexConfig& config) {
+  return obstacle.has_velocity && obstacle.observations >= config.min_observations_for_velocity;
+}
+
 void ReflexConfig::validate() const {
   if (!(gamma > 0.0) || !std::isfinite(gamma)) {
     throw makeError("ReflexConfig: gamma must be finite and > 0, got ", gamma);
@@ -234,8 +238,7 @@ ReflexAssessment ReflexMonitor::assess(const std::vector<kernels::CapsuleD>& bod
       r.by_guard = !r.reflexive;
       r.reflexive = true;
     }
-    const bool unmeasured =
-        !ob.has_velocity || ob.observations < config_.min_observations_for_velocity;
+    const bool unmeasured = !velocityMeasured(ob, config_);
     // Only a cluster seen now: a lost track keeps its old voxels and first stamp while it ages
     // out, and would stay "new" for the tracker's max_track_age_s.
     if (!r.reflexive && unmeasured && ob.appeared && ob.seen_in_latest_update &&

@@ -610,8 +610,7 @@ struct Supervisor::Impl {
       for (const TrackedObstacle& t : tracker.obstacles()) {
         if (t.id == r.obstacle_id) ob = &t;
       }
-      const bool measured = ob != nullptr && ob->has_velocity &&
-                            ob->observations >= config.reflex_monitor.min_observations_for_velocity;
+      const bool measured = ob != nullptr && velocityMeasured(*ob, config.reflex_monitor);
       // A fragment too small for the tracker ever to measure its velocity (flying pixels,
       // `ReflexConfig::new_obstacle_min_voxels`) counts as still, as for the reflex's
       // new-obstacle guard; the 5 cm guard and Z_d + Z_r still keep the arm off it.

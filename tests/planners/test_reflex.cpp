@@ -222,6 +222,26 @@ TEST(ReflexMonitor, NewObstacleGuardJudgesOnlyClustersSeenNowAndNotFragments) {
   EXPECT_THROW(ReflexMonitor{every}, Error);
 }
 
+TEST(ReflexMonitor, VelocityCountsAsMeasuredFromTheConfiguredObservations) {
+  ReflexConfig c;
+  c.min_observations_for_velocity = 3;
+  auto ob = cubeAt({0.31, 0.01, 0.41}, {0, 0, 0}, 2);  // has_velocity, 2 observations
+  EXPECT_FALSE(velocityMeasured(ob, c));
+  ob.observations = 3;
+  EXPECT_TRUE(velocityMeasured(ob, c));
+  ob.has_velocity = false;  // the tracker has none (a fragment, a changing cluster)
+  EXPECT_FALSE(velocityMeasured(ob, c));
+  // The new-obstacle guard judges exactly the obstacles whose velocity is not measured:
+  // a still hand 0.25 m from the body that appeared on the latest update.
+  const std::vector<CapsuleD> body{{{0.0, 0.025, 0.0}, {0.0, 0.025, 1.0}, 0.05}};
+  ob.last_seen_s = 0.1;
+  ob.has_velocity = true;
+  ob.observations = 2;
+  EXPECT_TRUE(ReflexMonitor(c).assess(body, {ob}, kRes).obstacles[0].by_new_obstacle_guard);
+  c.min_observations_for_velocity = 2;
+  EXPECT_FALSE(ReflexMonitor(c).assess(body, {ob}, kRes).reflexive);
+}
+
 TEST(ObstacleTracker, ALostTrackAgesOutUnseen) {
   ObstacleTracker tr;
   const auto box = blob({0, 0, 4}, 2);

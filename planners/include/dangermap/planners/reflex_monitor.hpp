@@ -69,6 +69,12 @@ struct ReflexConfig {
   void validate() const;
 };
 
+/// Whether the obstacle's velocity counts as measured: the tracker has one
+/// (`TrackedObstacle::has_velocity`) and has seen the obstacle in at least
+/// `min_observations_for_velocity` updates. Until then the reflex judges it on its guards and
+/// the speed limit (SpeedSeparationConfig) assumes `unmeasured_human_speed_m_s`.
+bool velocityMeasured(const TrackedObstacle& obstacle, const ReflexConfig& config);
+
 /// ISO/TS 15066 speed and separation monitoring as a limit on the planned motion's speed
 /// (`SupervisorConfig::speed_separation`, off by default): while executing a path the
 /// supervisor runs the path's time at the largest scale s ∈ [0, 1] for which, against every
