@@ -5,3 +5,6 @@ dangermap_add_library(kernels
   PRIVATE_DEPS embree TBB::tbb)
 # Hot loops: full optimisation and vectorisation in every build type but Debug.
 target_compile_options(dangermap_kernels PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)
+# No contraction of a product and a sum into an FMA: the AVX-512 targets enable FMA, and the
+# SIMD paths promise the scalar references' results bit for bit.
+target_compile_options(dangermap_kernels PRIVATE -ffp-contract=off)

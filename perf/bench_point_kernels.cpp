@@ -13,8 +13,10 @@
 
 #include "dangermap/kernels/flying_pixels.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
+#include "dangermap/kernels/simd.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
 #include "dangermap/kernels/voxel_downsample.hpp"
+#include "dangermap/kernels/workspace_cells.hpp"
 
 namespace {
 
@@ -62,7 +64,27 @@ PointsSoA croppedCloud(std::size_t n) {
   return out;
 }
 
+// Runs a benchmark body at a SIMD level (the benchmark's last argument: 0 portable, 1 AVX2,
+// 2 AVX-512), skipping levels this CPU lacks, and restores the cap afterwards.
+class SimdCap {
+ public:
+  explicit SimdCap(benchmark::State& state, int arg_index)
+      : level_(static_cast<dangermap::kernels::SimdLevel>(state.range(arg_index))),
+        previous_(dangermap::kernels::capSimdLevel(level_)) {
+    if (dangermap::kernels::simdLevel() != level_) state.SkipWithError("not on this CPU");
+    state.SetLabel(dangermap::kernels::toString(level_));
+  }
+  ~SimdCap() { dangermap::kernels::capSimdLevel(previous_); }
+  SimdCap(const SimdCap&) = delete;
+  SimdCap& operator=(const SimdCap&) = delete;
+
+ private:
+  dangermap::kernels::SimdLevel level_;
+  dangermap::kernels::SimdLevel previous_;
+};
+
 void BM_TransformCrop(benchmark::State& state) {
+  const SimdCap simd(state, 2);
   const PointsSoA in = cameraCloud(static_cast<std::size_t>(state.range(0)), 1);
   const Eigen::Isometry3f T = cameraPose();
   dangermap::kernels::CropParams params;
@@ -78,7 +100,8 @@ void BM_TransformCrop(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * state.range(0));
 }
-BENCHMARK(BM_TransformCrop)->Args({217088, 0})->Args({217088, 1});
+// Arguments: points, box (0/1), SIMD level.
+BENCHMARK(BM_TransformCrop)->ArgsProduct({{217088}, {0, 1}, {0, 1, 2}});
 
 void BM_TransformCropReference(benchmark::State& state) {
   const PointsSoA in = cameraCloud(static_cast<std::size_t>(state.range(0)), 1);
@@ -98,6 +121,7 @@ void BM_TransformCropReference(benchmark::State& state) {
 BENCHMARK(BM_TransformCropReference)->Arg(217088);
 
 void BM_ComputeKeys(benchmark::State& state) {
+  const SimdCap simd(state, 1);
   const PointsSoA in = croppedCloud(static_cast<std::size_t>(state.range(0)));
   std::vector<std::int32_t> kx, ky, kz;
   for (auto _ : state) {
@@ -106,7 +130,33 @@ void BM_ComputeKeys(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(in.size()));
 }
-BENCHMARK(BM_ComputeKeys)->Arg(217088);
+// Arguments: points, SIMD level.
+BENCHMARK(BM_ComputeKeys)->ArgsProduct({{217088}, {0, 1, 2}});
+
+// The integrator's first voxelisation pass: crop sphere and workspace cell of every point of
+// a cropped cloud (a 3 m cube of 5 cm cells around the base).
+void BM_WorkspaceCells(benchmark::State& state) {
+  const SimdCap simd(state, 1);
+  const PointsSoA in = croppedCloud(static_cast<std::size_t>(state.range(0)));
+  dangermap::kernels::WorkspaceCellParams p;
+  p.center[0] = 0.5f;
+  p.center[2] = 0.5f;
+  p.radius2 = 1.5f * 1.5f;
+  p.inv_resolution = 20.0;
+  for (int a = 0; a < 3; ++a) {
+    p.lo[a] = a == 1 ? -30 : -20;
+    p.n[a] = 60;
+  }
+  std::vector<std::uint32_t> cell(in.size());
+  for (auto _ : state) {
+    dangermap::kernels::workspaceCells(in.x.data(), in.y.data(), in.z.data(), in.size(), p,
+                                       cell.data());
+    benchmark::DoNotOptimize(cell.data());
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(in.size()));
+}
+// Arguments: points, SIMD level.
+BENCHMARK(BM_WorkspaceCells)->ArgsProduct({{217088}, {0, 1, 2}});
 
 void BM_ComputeKeysReference(benchmark::State& state) {
   const PointsSoA in = croppedCloud(static_cast<std::size_t>(state.range(0)));

@@ -1,21 +1,16 @@
 #pragma once
 // Run-time CPU feature checks shared by the kernels' SIMD dispatch (private to kernels/).
 // Dispatch is by a plain branch, not by ifunc resolvers (target_clones), which run before
-// the sanitizer runtimes initialise.
+// the sanitizer runtimes initialise. Both respect the cap of dangermap/kernels/simd.hpp.
+
+#include "dangermap/kernels/simd.hpp"
 
 namespace dangermap::kernels::detail {
 
-/// True when the CPU executes AVX2 (checked once).
-inline bool haveAvx2() noexcept {
-#if defined(__x86_64__) || defined(__i386__)
-  static const bool have = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") != 0;
-  }();
-  return have;
-#else
-  return false;
-#endif
-}
+/// True when the kernels may use AVX2.
+inline bool haveAvx2() noexcept { return simdLevel() >= SimdLevel::kAvx2; }
+
+/// True when the kernels may use AVX-512 (F, DQ, BW, VL).
+inline bool haveAvx512() noexcept { return simdLevel() >= SimdLevel::kAvx512; }
 
 }  // namespace dangermap::kernels::detail

@@ -101,11 +101,12 @@ inline void count(Verdict v, CropStats& s) {
 // appended to the output vectors, which avoids zero-filling the output.
 constexpr std::size_t kBlock = 1024;
 
+// One spare vector (16 lanes) past the block: the SIMD kernels store whole vectors.
 struct BlockBuffers {
-  float x[kBlock + 8];
-  float y[kBlock + 8];
-  float z[kBlock + 8];
-  std::uint32_t index[kBlock + 8];
+  float x[kBlock + 16];
+  float y[kBlock + 16];
+  float z[kBlock + 16];
+  std::uint32_t index[kBlock + 16];
 };
 
 // Scalar block kernel: the generic fallback and the tail of the SIMD kernel. Survivors are
@@ -239,6 +240,128 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
                          first_index + static_cast<std::uint32_t>(i), buf, kept, stats);
 }
 
+// The AVX2 kernel's arithmetic, 16 lanes at a time: the same operations in the same
+// association (no FMA: the kernels build with -ffp-contract=off, so the separate product and
+// sum intrinsics stay separate), with the survivors compressed by mask instead of a
+// permutation table.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBlockAvx512(
+    const CropConstants& k, const float* x, const float* y, const float* z,
+    const std::uint8_t* drop, std::size_t n, std::uint32_t first_index, BlockBuffers& buf,
+    CropStats& stats) {
+  const __m512 abs_mask = _mm512_castsi512_ps(_mm512_set1_epi32(0x7FFFFFFF));
+  const __m512 flt_max = _mm512_set1_ps(FLT_MAX);
+  const __m512 min_range2 = _mm512_set1_ps(k.min_range2);
+  const __m512 max_range2 = _mm512_set1_ps(k.max_range2);
+  __m512 r[3][3];
+  __m512 t[3];
+  __m512 c[3];
+  __m512 bmin[3];
+  __m512 bmax[3];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) r[i][j] = _mm512_set1_ps(k.r[i][j]);
+    t[i] = _mm512_set1_ps(k.t[i]);
+    c[i] = _mm512_set1_ps(k.center[i]);
+    bmin[i] = _mm512_set1_ps(k.box_min[i]);
+    bmax[i] = _mm512_set1_ps(k.box_max[i]);
+  }
+  const __m512 radius2 = _mm512_set1_ps(k.radius2);
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+
+  std::size_t kept = 0;
+  std::size_t non_finite = 0;
+  std::size_t out_of_range = 0;
+  std::size_t masked = 0;
+  std::size_t cropped = 0;
+  std::size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const __m512 px = _mm512_loadu_ps(x + i);
+    const __m512 py = _mm512_loadu_ps(y + i);
+    const __m512 pz = _mm512_loadu_ps(z + i);
+    // |v| <= FLT_MAX is false for NaN and inf (ordered compare).
+    const __mmask16 finite = _mm512_cmp_ps_mask(_mm512_and_ps(px, abs_mask), flt_max, _CMP_LE_OQ) &
+                             _mm512_cmp_ps_mask(_mm512_and_ps(py, abs_mask), flt_max, _CMP_LE_OQ) &
+                             _mm512_cmp_ps_mask(_mm512_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ);
+    if (finite == 0) {  // sixteen invalid pixels (depth images hold them in runs)
+      non_finite += 16;
+      continue;
+    }
+    const __m512 range2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(px, px), _mm512_mul_ps(py, py)),
+                                        _mm512_mul_ps(pz, pz));
+    const __mmask16 in_range = _mm512_cmp_ps_mask(range2, min_range2, _CMP_GE_OQ) &
+                               _mm512_cmp_ps_mask(range2, max_range2, _CMP_LE_OQ);
+    __m512 q[3];
+    for (int a = 0; a < 3; ++a) {
+      q[a] = _mm512_add_ps(_mm512_mul_ps(r[a][0], px),
+                           _mm512_add_ps(_mm512_mul_ps(r[a][1], py),
+                                         _mm512_add_ps(_mm512_mul_ps(r[a][2], pz), t[a])));
+    }
+    __mmask16 inside = 0xFFFF;
+    if (k.use_sphere) {
+      const __m512 dx = _mm512_sub_ps(q[0], c[0]);
+      const __m512 dy = _mm512_sub_ps(q[1], c[1]);
+      const __m512 dz = _mm512_sub_ps(q[2], c[2]);
+      const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+                                      _mm512_mul_ps(dz, dz));
+      inside = _mm512_cmp_ps_mask(d2, radius2, _CMP_LE_OQ);
+    }
+    if (k.use_box) {
+      for (int a = 0; a < 3; ++a) {
+        inside &= _mm512_cmp_ps_mask(q[a], bmin[a], _CMP_GE_OQ);
+        inside &= _mm512_cmp_ps_mask(q[a], bmax[a], _CMP_LE_OQ);
+      }
+    }
+    const unsigned finite_bits = finite;
+    const unsigned range_bits = in_range;
+    const unsigned inside_bits = inside;
+    unsigned pass_bits = finite_bits & range_bits;
+    non_finite += static_cast<std::size_t>(__builtin_popcount(~finite_bits & 0xFFFFu));
+    out_of_range +=
+        static_cast<std::size_t>(__builtin_popcount(finite_bits & ~range_bits & 0xFFFFu));
+    if (drop != nullptr) {  // sixteen mask bytes → one bit per lane
+      const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(drop + i));
+      const unsigned drop_bits = _mm_test_epi8_mask(m, m);
+      masked += static_cast<std::size_t>(__builtin_popcount(pass_bits & drop_bits));
+      pass_bits &= ~drop_bits;
+    }
+    const auto keep = static_cast<__mmask16>(pass_bits & inside_bits);
+    cropped += static_cast<std::size_t>(__builtin_popcount(pass_bits & ~inside_bits & 0xFFFFu));
+
+    _mm512_storeu_ps(buf.x + kept, _mm512_maskz_compress_ps(keep, q[0]));
+    _mm512_storeu_ps(buf.y + kept, _mm512_maskz_compress_ps(keep, q[1]));
+    _mm512_storeu_ps(buf.z + kept, _mm512_maskz_compress_ps(keep, q[2]));
+    const __m512i index = _mm512_add_epi32(
+        _mm512_set1_epi32(static_cast<int>(first_index + static_cast<std::uint32_t>(i))), lane);
+    _mm512_storeu_si512(buf.index + kept, _mm512_maskz_compress_epi32(keep, index));
+    kept += static_cast<std::size_t>(__builtin_popcount(keep));
+  }
+  stats.kept += kept;
+  stats.non_finite += non_finite;
+  stats.out_of_range += out_of_range;
+  stats.masked += masked;
+  stats.cropped += cropped;
+  return cropBlockScalar(k, x + i, y + i, z + i, drop != nullptr ? drop + i : nullptr, n - i,
+                         first_index + static_cast<std::uint32_t>(i), buf, kept, stats);
+}
+
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) void computeKeysAvx512(
+    const float* c, std::size_t n, double inv_resolution, std::int32_t* k) {
+  const __m512d inv = _mm512_set1_pd(inv_resolution);
+  std::size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m512d v = _mm512_mul_pd(inv, _mm512_maskz_cvtps_pd(0xFF, _mm256_loadu_ps(c + i)));
+    // As the AVX2 kernel: NaN and out-of-range values give INT32_MIN. (The zero-masked forms
+    // with every lane set: GCC 12 warns of an uninitialised source in the unmasked ones.)
+    const __m512d f =
+        _mm512_maskz_roundscale_pd(0xFF, v, _MM_FROUND_TO_NEG_INF | _MM_FROUND_NO_EXC);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(k + i), _mm512_maskz_cvttpd_epi32(0xFF, f));
+  }
+  for (; i < n; ++i) {
+    const double v = std::floor(inv_resolution * static_cast<double>(c[i]));
+    k[i] = (v >= -2147483648.0 && v < 2147483648.0) ? static_cast<std::int32_t>(v)
+                                                    : std::numeric_limits<std::int32_t>::min();
+  }
+}
+
 __attribute__((target("avx2"))) void computeKeysAvx2(const float* c, std::size_t n,
                                                      double inv_resolution, std::int32_t* k) {
   const __m256d inv = _mm256_set1_pd(inv_resolution);
@@ -257,8 +380,6 @@ __attribute__((target("avx2"))) void computeKeysAvx2(const float* c, std::size_t
 
 #endif  // DANGERMAP_X86
 
-using detail::haveAvx2;
-
 // floor(inv · c) in double; NaN and values outside the int32 range map to INT32_MIN (what
 // the x86 conversion instructions return), so that the result is defined for every input.
 inline std::int32_t keyOf(float c, double inv_resolution) {
@@ -270,7 +391,7 @@ inline std::int32_t keyOf(float c, double inv_resolution) {
 CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_t end,
                               const Eigen::Isometry3f& T_base_cam, const CropParams& params,
                               PointsSoA& out, std::vector<std::uint32_t>* kept_index,
-                              const std::uint8_t* drop, bool simd) {
+                              const std::uint8_t* drop, SimdLevel simd) {
   const CropConstants k = makeConstants(T_base_cam, params);
   end = std::min(end, in.size());
   begin = std::min(begin, end);
@@ -297,8 +418,13 @@ CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_
     const std::uint8_t* d = drop != nullptr ? drop + first : nullptr;
     std::size_t kept;
 #ifdef DANGERMAP_X86
-    kept = simd ? cropBlockAvx2(k, x, y, z, d, m, first_index, buf, stats)
-                : cropBlockScalar(k, x, y, z, d, m, first_index, buf, 0, stats);
+    if (simd == SimdLevel::kAvx512) {
+      kept = cropBlockAvx512(k, x, y, z, d, m, first_index, buf, stats);
+    } else if (simd == SimdLevel::kAvx2) {
+      kept = cropBlockAvx2(k, x, y, z, d, m, first_index, buf, stats);
+    } else {
+      kept = cropBlockScalar(k, x, y, z, d, m, first_index, buf, 0, stats);
+    }
 #else
     (void)simd;
     kept = cropBlockScalar(k, x, y, z, d, m, first_index, buf, 0, stats);
@@ -313,13 +439,19 @@ CropStats transformCropBlocks(const PointsSoA& in, std::size_t begin, std::size_
 
 void computeKeysBlocks(const PointsSoA& points, double inv_resolution,
                        std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
-                       std::vector<std::int32_t>& kz, bool simd) {
+                       std::vector<std::int32_t>& kz, SimdLevel simd) {
   const std::size_t n = points.size();
   kx.resize(n);
   ky.resize(n);
   kz.resize(n);
 #ifdef DANGERMAP_X86
-  if (simd) {
+  if (simd == SimdLevel::kAvx512) {
+    computeKeysAvx512(points.x.data(), n, inv_resolution, kx.data());
+    computeKeysAvx512(points.y.data(), n, inv_resolution, ky.data());
+    computeKeysAvx512(points.z.data(), n, inv_resolution, kz.data());
+    return;
+  }
+  if (simd == SimdLevel::kAvx2) {
     computeKeysAvx2(points.x.data(), n, inv_resolution, kx.data());
     computeKeysAvx2(points.y.data(), n, inv_resolution, ky.data());
     computeKeysAvx2(points.z.data(), n, inv_resolution, kz.data());
@@ -341,21 +473,23 @@ CropStats transformCrop(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam
                         const CropParams& params, PointsSoA& out,
                         std::vector<std::uint32_t>* kept_index, const std::uint8_t* drop) noexcept {
   return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, drop,
-                             haveAvx2());
+                             simdLevel());
 }
 
 CropStats transformCropRange(const PointsSoA& in, std::size_t begin, std::size_t end,
                              const Eigen::Isometry3f& T_base_cam, const CropParams& params,
                              PointsSoA& out, std::vector<std::uint32_t>* kept_index,
                              const std::uint8_t* drop) noexcept {
-  return transformCropBlocks(in, begin, end, T_base_cam, params, out, kept_index, drop, haveAvx2());
+  return transformCropBlocks(in, begin, end, T_base_cam, params, out, kept_index, drop,
+                             simdLevel());
 }
 
 CropStats detail::transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                         const CropParams& params, PointsSoA& out,
                                         std::vector<std::uint32_t>* kept_index,
                                         const std::uint8_t* drop) noexcept {
-  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, drop, false);
+  return transformCropBlocks(in, 0, in.size(), T_base_cam, params, out, kept_index, drop,
+                             SimdLevel::kPortable);
 }
 
 CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
@@ -378,13 +512,13 @@ CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T
 
 void computeKeys(const PointsSoA& points, double inv_resolution, std::vector<std::int32_t>& kx,
                  std::vector<std::int32_t>& ky, std::vector<std::int32_t>& kz) noexcept {
-  computeKeysBlocks(points, inv_resolution, kx, ky, kz, haveAvx2());
+  computeKeysBlocks(points, inv_resolution, kx, ky, kz, simdLevel());
 }
 
 void detail::computeKeysPortable(const PointsSoA& points, double inv_resolution,
                                  std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
                                  std::vector<std::int32_t>& kz) noexcept {
-  computeKeysBlocks(points, inv_resolution, kx, ky, kz, false);
+  computeKeysBlocks(points, inv_resolution, kx, ky, kz, SimdLevel::kPortable);
 }
 
 void computeKeysReference(const PointsSoA& points, double inv_resolution,

@@ -49,6 +49,12 @@ __attribute__((target("avx2"))) void cellsAvx2(const float* x, const float* y, c
   cellsLoop<1>(x, y, z, n, p, cell);
 }
 
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl,prefer-vector-width=512"))) void
+cellsAvx512(const float* x, const float* y, const float* z, std::size_t n,
+            const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
+  cellsLoop<2>(x, y, z, n, p, cell);
+}
+
 void cellsBaseline(const float* x, const float* y, const float* z, std::size_t n,
                    const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
   cellsLoop<0>(x, y, z, n, p, cell);
@@ -58,7 +64,9 @@ void cellsBaseline(const float* x, const float* y, const float* z, std::size_t n
 
 void workspaceCells(const float* x, const float* y, const float* z, std::size_t n,
                     const WorkspaceCellParams& p, std::uint32_t* cell) noexcept {
-  if (detail::haveAvx2()) {
+  if (detail::haveAvx512()) {
+    cellsAvx512(x, y, z, n, p, cell);
+  } else if (detail::haveAvx2()) {
     cellsAvx2(x, y, z, n, p, cell);
   } else {
     cellsBaseline(x, y, z, n, p, cell);

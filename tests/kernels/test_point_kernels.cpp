@@ -16,6 +16,7 @@
 #include <set>
 #include <vector>
 
+#include "common/simd_levels.hpp"
 #include "dangermap/error.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
@@ -117,6 +118,17 @@ CropStats cropBothWays(const PointsSoA& in, const Eigen::Isometry3f& T, const Cr
   std::vector<std::uint32_t> index_ref, index_portable;
   const CropStats fast = transformCrop(in, T, params, out, &index, drop);
   const CropStats ref = transformCropReference(in, T, params, out_ref, &index_ref, drop);
+  // Every SIMD path this CPU has (the call above took the widest).
+  for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    PointsSoA out_level;
+    std::vector<std::uint32_t> index_level;
+    const CropStats at_level = transformCrop(in, T, params, out_level, &index_level, drop);
+    SCOPED_TRACE(toString(level));
+    expectSameStats(at_level, ref);
+    expectSameCloud(out_level, out_ref);
+    EXPECT_EQ(index_level, index_ref);
+  }
   const CropStats portable =
       detail::transformCropPortable(in, T, params, out_portable, &index_portable, drop);
   expectSameStats(fast, ref);
@@ -449,6 +461,15 @@ void expectSameKeys(const PointsSoA& p, double inv) {
   computeKeys(p, inv, kx, ky, kz);
   computeKeysReference(p, inv, rx, ry, rz);
   detail::computeKeysPortable(p, inv, px, py, pz);
+  for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    std::vector<std::int32_t> lx, ly, lz;
+    computeKeys(p, inv, lx, ly, lz);
+    SCOPED_TRACE(toString(level));
+    EXPECT_EQ(lx, rx);
+    EXPECT_EQ(ly, ry);
+    EXPECT_EQ(lz, rz);
+  }
   ASSERT_EQ(kx.size(), p.size());
   EXPECT_EQ(kx, rx);
   EXPECT_EQ(ky, ry);

@@ -4,6 +4,7 @@
 #include <random>
 #include <vector>
 
+#include "common/simd_levels.hpp"
 #include "dangermap/kernels/workspace_cells.hpp"
 
 namespace dangermap::kernels {
@@ -45,17 +46,22 @@ TEST(WorkspaceCells, SimdEqualsReferenceOnRandomAndEdgePoints) {
       p.n[a] = 62;
     }
     p.inv_resolution = 1.0 / 0.05;
-    std::vector<std::uint32_t> fast(x.size()), ref(x.size());
-    workspaceCells(x.data(), y.data(), z.data(), x.size(), p, fast.data());
+    std::vector<std::uint32_t> ref(x.size());
     workspaceCellsReference(x.data(), y.data(), z.data(), x.size(), p, ref.data());
-    std::size_t inside = 0;
-    for (std::size_t i = 0; i < x.size(); ++i) {
-      ASSERT_EQ(fast[i], ref[i]) << "point " << i << " (" << x[i] << ", " << y[i] << ", " << z[i]
-                                 << ")";
-      inside += fast[i] != kNoCell;
+    // Every SIMD path this CPU has, and the portable loop.
+    for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+      const test::ScopedSimdCap cap(level);
+      std::vector<std::uint32_t> fast(x.size());
+      workspaceCells(x.data(), y.data(), z.data(), x.size(), p, fast.data());
+      std::size_t inside = 0;
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        ASSERT_EQ(fast[i], ref[i]) << toString(level) << ", point " << i << " (" << x[i] << ", "
+                                   << y[i] << ", " << z[i] << ")";
+        inside += fast[i] != kNoCell;
+      }
+      EXPECT_GT(inside, 1000u);
+      EXPECT_LT(inside, x.size());
     }
-    EXPECT_GT(inside, 1000u);
-    EXPECT_LT(inside, x.size());
   }
 }
 

@@ -35,8 +35,8 @@ struct CropStats {
 
 /// Transforms `in` (camera frame) by `T_base_cam` and appends the points that pass the
 /// filters to `out` (base frame) in input order. When `kept_index` is not null, the index
-/// of each kept input point is appended to it. SIMD (runtime-dispatched AVX2 where the CPU
-/// has it). Not thread-safe on the same output; safe on disjoint inputs/outputs.
+/// of each kept input point is appended to it. SIMD (AVX-512 or AVX2, chosen at run time:
+/// kernels/simd.hpp). Not thread-safe on the same output; safe on disjoint inputs/outputs.
 /// All arithmetic is float without FMA: |p|² = (x² + y²) + z², q = R·p + t associated as
 /// PCL's transformPoint does (r0·x + (r1·y + (r2·z + t))), |q − c|² likewise, all bounds
 /// inclusive; so a pcl::CropBox with the same pose and box keeps the same points.
@@ -64,8 +64,8 @@ CropStats transformCropReference(const PointsSoA& in, const Eigen::Isometry3f& T
 
 /// Voxel keys of `points` (structure of arrays out: `kx`, `ky`, `kz` resized to the point
 /// count), with OctoMap's rounding: floor(inv_resolution · c) in double precision, equal to
-/// `coordToIndex`. NaN and keys outside the int32 range give INT32_MIN. AVX2 where the CPU
-/// has it.
+/// `coordToIndex`. NaN and keys outside the int32 range give INT32_MIN. AVX-512 or AVX2
+/// where the CPU has it (kernels/simd.hpp).
 void computeKeys(const PointsSoA& points, double inv_resolution, std::vector<std::int32_t>& kx,
                  std::vector<std::int32_t>& ky, std::vector<std::int32_t>& kz) noexcept;
 
@@ -75,14 +75,14 @@ void computeKeysReference(const PointsSoA& points, double inv_resolution,
                           std::vector<std::int32_t>& kz) noexcept;
 
 namespace detail {
-/// `transformCrop` without the AVX2 kernel: the path a CPU without AVX2 takes, exposed so
+/// `transformCrop` without the SIMD kernels: the path a CPU without AVX2 takes, exposed so
 /// that tests check it on any machine.
 CropStats transformCropPortable(const PointsSoA& in, const Eigen::Isometry3f& T_base_cam,
                                 const CropParams& params, PointsSoA& out,
                                 std::vector<std::uint32_t>* kept_index = nullptr,
                                 const std::uint8_t* drop = nullptr) noexcept;
 
-/// `computeKeys` without the AVX2 kernel (see transformCropPortable).
+/// `computeKeys` without the SIMD kernels (see transformCropPortable).
 void computeKeysPortable(const PointsSoA& points, double inv_resolution,
                          std::vector<std::int32_t>& kx, std::vector<std::int32_t>& ky,
                          std::vector<std::int32_t>& kz) noexcept;

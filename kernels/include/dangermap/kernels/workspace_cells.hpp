@@ -26,7 +26,7 @@ struct WorkspaceCellParams {
 /// cell[i] = ux + n0·(uy + n1·uz) with u = key − lo, the key computed with OctoMap's
 /// rounding (floor(inv_resolution · c) in double), when point i passes the crop (sphere
 /// |p − c|² <= r², box inclusive) and its key lies in the cube; kNoCell otherwise. Points
-/// must be finite. SIMD (AVX2 when the CPU has it).
+/// must be finite. SIMD (AVX-512 or AVX2 when the CPU has it: kernels/simd.hpp).
 void workspaceCells(const float* x, const float* y, const float* z, std::size_t n,
                     const WorkspaceCellParams& params, std::uint32_t* cell) noexcept;
 
