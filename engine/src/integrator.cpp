@@ -19,6 +19,8 @@
 #include "dangermap/kernels/flying_pixels.hpp"
 #include "dangermap/kernels/outlier_removal.hpp"
 #include "dangermap/kernels/ray_traversal.hpp"
+#include "dangermap/kernels/simd.hpp"
+#include "dangermap/kernels/tile_rays.hpp"
 #include "dangermap/kernels/transform_crop.hpp"
 #include "dangermap/kernels/voxel_downsample.hpp"
 #include "dangermap/kernels/workspace_cells.hpp"
@@ -36,26 +38,7 @@ double msSince(Clock::time_point t0) {
 
 constexpr std::uint32_t kNoPixel = 0xFFFFFFFFu;
 
-// Segment o → e against the box [lo, hi]: true when they share more than a point.
-inline bool segmentCrossesBox(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
-                              const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
-  float t0 = 0.0f, t1 = 1.0f;
-  for (int a = 0; a < 3; ++a) {
-    const float d = e[a] - o[a];
-    if (d == 0.0f) {
-      if (o[a] < lo[a] || o[a] >= hi[a]) return false;
-      continue;
-    }
-    const float inv = 1.0f / d;
-    float ta = (lo[a] - o[a]) * inv;
-    float tb = (hi[a] - o[a]) * inv;
-    if (ta > tb) std::swap(ta, tb);
-    t0 = std::max(t0, ta);
-    t1 = std::min(t1, tb);
-    if (t0 >= t1) return false;
-  }
-  return true;
-}
+using kernels::segmentCrossesBox;
 
 // Fraction of the segment o → e at which it enters the box [lo, hi] (0 when o is inside),
 // shortened by a hair so that an open-interval query does not touch the box.
@@ -1092,6 +1075,12 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const Eigen::Vector3f edge_x = T_cam_base.linear().col(0) * fres;
       const Eigen::Vector3f edge_y = T_cam_base.linear().col(1) * fres;
       const Eigen::Vector3f edge_z = T_cam_base.linear().col(2) * fres;
+      // The footprint scan tests whole 4×4 tiles at once with AVX-512 (kernels/tile_rays.hpp);
+      // elsewhere pixel by pixel, stopping at the first crossing.
+      static_assert(kTileShift == 2, "tileRaysCrossingBox tests 4x4 tiles");
+      const bool tile_simd = kernels::simdLevel() >= kernels::SimdLevel::kAvx512;
+      const kernels::ImageRays image_rays{s.px_depth.data(), s.px_index.data(), s.all.x.data(),
+                                          s.all.y.data(),    s.all.z.data(),    W};
       // The camera's pixel hints.
       std::vector<std::uint32_t>& hints = impl_->pixel_hint[f.camera_id];
       std::uint32_t* hint = ws.valid() && hints.size() == ws.cellCount() ? hints.data() : nullptr;
@@ -1136,6 +1125,12 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           return segmentCrossesBox(origin, e, lo, hi) &&
                  !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
         };
+        // Whether the ray of pixel p ends outside the box (for a ray known to cross it).
+        auto endsOutside = [&](std::size_t p) {
+          const std::uint32_t ray = s.px_index[p];
+          const Eigen::Vector3d e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+          return !(kernels::pointToKey(e, inv_res) == k);
+        };
         // The pixel that crossed this voxel on the camera's last frame (a still camera sees
         // a free voxel through the same pixels frame after frame), then the pixel of the
         // box's centre, before projecting the corners and scanning the footprint: any
@@ -1154,14 +1149,32 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
             // often crosses when it no longer does.
             const int hu = static_cast<int>(h % static_cast<std::uint32_t>(W));
             const int hv = static_cast<int>(h / static_cast<std::uint32_t>(W));
-            for (int dv = -1; dv <= 1; ++dv) {
-              for (int du = -1; du <= 1; ++du) {
-                const int nu = hu + du, nv = hv + dv;
-                if ((du == 0 && dv == 0) || nu < 0 || nv < 0 || nu >= W || nv >= H) continue;
-                const std::size_t p = static_cast<std::size_t>(nv) * W + nu;
-                if (crosses(p)) {
+            if (tile_simd && hu >= 1 && hv >= 1 && hu + 3 <= W && hv + 3 <= H) {
+              // The 8 neighbours as lanes of the 4×4 tile from (hu − 1, hv − 1): rows and
+              // columns 0–2 without the centre (lane 5), in the loop's order below.
+              constexpr std::uint32_t kNeighbourLanes = 0x0757u;
+              std::uint32_t hit = kernels::tileRaysCrossingBox(
+                  image_rays, hu - 1, hv - 1, kNeighbourLanes, zcut, origin, lo, hi);
+              while (hit != 0) {
+                const int lane = __builtin_ctz(hit);
+                hit &= hit - 1;
+                const std::size_t p = static_cast<std::size_t>(hv - 1 + (lane >> 2)) * W +
+                                      static_cast<std::size_t>(hu - 1 + (lane & 3));
+                if (endsOutside(p)) {
                   remember(p);
                   return true;
+                }
+              }
+            } else {
+              for (int dv = -1; dv <= 1; ++dv) {
+                for (int du = -1; du <= 1; ++du) {
+                  const int nu = hu + du, nv = hv + dv;
+                  if ((du == 0 && dv == 0) || nu < 0 || nv < 0 || nu >= W || nv >= H) continue;
+                  const std::size_t p = static_cast<std::size_t>(nv) * W + nu;
+                  if (crosses(p)) {
+                    remember(p);
+                    return true;
+                  }
                 }
               }
             }
@@ -1222,6 +1235,28 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                 const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
                 const int ua = std::max(u0, tu << kTileShift);
                 const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
+                const int ut = tu << kTileShift, vt = tv << kTileShift;
+                if (tile_simd && ut + 4 <= W && vt + 4 <= H) {
+                  // The tile's pixels within the footprint, 16 lanes at once; then, in the
+                  // order of the scalar scan, the first whose ray does not end in the box.
+                  const std::uint32_t row_bits = ((2u << (ub - ua)) - 1u) << (ua - ut);
+                  std::uint32_t lanes = 0;
+                  for (int v = va; v <= vb; ++v) lanes |= row_bits << (4 * (v - vt));
+                  std::uint32_t hit =
+                      kernels::tileRaysCrossingBox(image_rays, ut, vt, lanes, zcut, origin, lo, hi);
+                  while (hit != 0) {
+                    const int lane = __builtin_ctz(hit);
+                    hit &= hit - 1;
+                    const std::size_t p = static_cast<std::size_t>(vt + (lane >> 2)) * W +
+                                          static_cast<std::size_t>(ut + (lane & 3));
+                    if (endsOutside(p)) {
+                      remember(p);
+                      found = true;
+                      break;
+                    }
+                  }
+                  continue;
+                }
                 for (int v = va; v <= vb && !found; ++v) {
                   for (int uu = ua; uu <= ub; ++uu) {
                     if (crosses(static_cast<std::size_t>(v) * W + uu)) {

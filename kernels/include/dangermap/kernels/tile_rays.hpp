@@ -1,0 +1,63 @@
+#pragma once
+/// @file
+/// The rays of a 4 × 4 tile of an organised depth image tested against one box: the inner
+/// test of the projective free-space backend (which costed voxels did a pixel's ray cross?).
+
+#include <Eigen/Core>
+#include <cstdint>
+
+namespace dangermap::kernels {
+
+/// Segment o → e against the box [lo, hi]: true when they share more than a point. The slab
+/// test in float, axis by axis (x, y, z), with 1/d per axis; an axis along which the segment
+/// does not move (d == 0) passes when o lies in [lo, hi).
+inline bool segmentCrossesBox(const Eigen::Vector3f& o, const Eigen::Vector3f& e,
+                              const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) noexcept {
+  float t0 = 0.0f, t1 = 1.0f;
+  for (int a = 0; a < 3; ++a) {
+    const float d = e[a] - o[a];
+    if (d == 0.0f) {
+      if (o[a] < lo[a] || o[a] >= hi[a]) return false;
+      continue;
+    }
+    const float inv = 1.0f / d;
+    float ta = (lo[a] - o[a]) * inv;
+    float tb = (hi[a] - o[a]) * inv;
+    if (ta > tb) {
+      const float swap = ta;
+      ta = tb;
+      tb = swap;
+    }
+    t0 = t0 < ta ? ta : t0;
+    t1 = tb < t1 ? tb : t1;
+    if (t0 >= t1) return false;
+  }
+  return true;
+}
+
+/// A depth image's rays: per pixel the depth of its ray's end (camera z; below any cut, e.g.
+/// -1, when the pixel has no ray) and the index of the end point in x, y, z (base frame).
+struct ImageRays {
+  const float* depth = nullptr;        ///< width × height, row-major
+  const std::uint32_t* ray = nullptr;  ///< width × height; read only where depth >= the cut
+  const float* x = nullptr;            ///< ray ends
+  const float* y = nullptr;
+  const float* z = nullptr;
+  int width = 0;
+};
+
+/// The pixels of the 4 × 4 tile whose top-left pixel is (u0, v0) — the whole tile inside the
+/// image — among `lanes` (bit 4·row + column), whose depth is >= `zcut` and whose ray from `o`
+/// to its end crosses [lo, hi] (segmentCrossesBox): a mask of the same layout. AVX-512 when
+/// the CPU has it (kernels/simd.hpp); the same mask as tileRaysCrossingBoxReference.
+std::uint32_t tileRaysCrossingBox(const ImageRays& rays, int u0, int v0, std::uint32_t lanes,
+                                  float zcut, const Eigen::Vector3f& o, const Eigen::Vector3f& lo,
+                                  const Eigen::Vector3f& hi) noexcept;
+
+/// Plain scalar reference of tileRaysCrossingBox.
+std::uint32_t tileRaysCrossingBoxReference(const ImageRays& rays, int u0, int v0,
+                                           std::uint32_t lanes, float zcut,
+                                           const Eigen::Vector3f& o, const Eigen::Vector3f& lo,
+                                           const Eigen::Vector3f& hi) noexcept;
+
+}  // namespace dangermap::kernels

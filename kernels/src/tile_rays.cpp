@@ -1,0 +1,92 @@
+#include "dangermap/kernels/tile_rays.hpp"
+
+#include <cstddef>
+
+#include "cpu_features.hpp"
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define DANGERMAP_X86 1
+#endif
+
+namespace dangermap::kernels {
+namespace {
+
+#ifdef DANGERMAP_X86
+
+// segmentCrossesBox in 16 lanes, one pixel each, with the same float operations: the slab
+// bounds as min/max in the operand order that gives std::swap's and the ternaries' results
+// (maxps and minps return their second operand when either is NaN), and the per-axis early
+// exit replaced by one test at the end (t0 only grows and t1 only shrinks). The zero-masked
+// forms with every lane set: GCC 12 warns of an uninitialised source in the unmasked ones.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t tileAvx512(
+    const ImageRays& r, int u0, int v0, std::uint32_t lanes, float zcut, const Eigen::Vector3f& o,
+    const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
+  const std::size_t p0 = static_cast<std::size_t>(v0) * r.width + u0;
+  const std::size_t w = static_cast<std::size_t>(r.width);
+  __m512 depth = _mm512_castps128_ps512(_mm_loadu_ps(r.depth + p0));
+  depth = _mm512_insertf32x4(depth, _mm_loadu_ps(r.depth + p0 + w), 1);
+  depth = _mm512_insertf32x4(depth, _mm_loadu_ps(r.depth + p0 + 2 * w), 2);
+  depth = _mm512_insertf32x4(depth, _mm_loadu_ps(r.depth + p0 + 3 * w), 3);
+  const __mmask16 near = _mm512_mask_cmp_ps_mask(static_cast<__mmask16>(lanes), depth,
+                                                 _mm512_set1_ps(zcut), _CMP_GE_OQ);
+  if (near == 0) return 0;
+  const __m128i* ray = reinterpret_cast<const __m128i*>(r.ray + p0);
+  __m512i index = _mm512_castsi128_si512(_mm_loadu_si128(ray));
+  index = _mm512_inserti32x4(index,
+                             _mm_loadu_si128(reinterpret_cast<const __m128i*>(r.ray + p0 + w)), 1);
+  index = _mm512_inserti32x4(
+      index, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r.ray + p0 + 2 * w)), 2);
+  index = _mm512_inserti32x4(
+      index, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r.ray + p0 + 3 * w)), 3);
+  const __m512 zero = _mm512_setzero_ps();
+  const float* ends[3] = {r.x, r.y, r.z};
+  __m512 t0 = zero;
+  __m512 t1 = _mm512_set1_ps(1.0f);
+  __mmask16 alive = near;
+  for (int a = 0; a < 3; ++a) {
+    const __m512 e = _mm512_mask_i32gather_ps(zero, near, index, ends[a], 4);
+    const __m512 d = _mm512_sub_ps(e, _mm512_set1_ps(o[a]));
+    const __mmask16 flat = _mm512_cmp_ps_mask(d, zero, _CMP_EQ_OQ);
+    if (o[a] < lo[a] || o[a] >= hi[a]) alive &= static_cast<__mmask16>(~flat);
+    const __mmask16 moving = static_cast<__mmask16>(~flat);
+    const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), d);
+    const __m512 ta = _mm512_mul_ps(_mm512_set1_ps(lo[a] - o[a]), inv);
+    const __m512 tb = _mm512_mul_ps(_mm512_set1_ps(hi[a] - o[a]), inv);
+    const __m512 low = _mm512_maskz_min_ps(0xFFFF, tb, ta);   // ta > tb ? tb : ta
+    const __m512 high = _mm512_maskz_max_ps(0xFFFF, ta, tb);  // ta > tb ? ta : tb
+    t0 = _mm512_mask_max_ps(t0, moving, low, t0);             // t0 < low ? low : t0
+    t1 = _mm512_mask_min_ps(t1, moving, high, t1);            // high < t1 ? high : t1
+  }
+  return static_cast<std::uint32_t>(alive & _mm512_cmp_ps_mask(t0, t1, _CMP_LT_OQ));
+}
+
+#endif  // DANGERMAP_X86
+
+}  // namespace
+
+std::uint32_t tileRaysCrossingBoxReference(const ImageRays& r, int u0, int v0, std::uint32_t lanes,
+                                           float zcut, const Eigen::Vector3f& o,
+                                           const Eigen::Vector3f& lo,
+                                           const Eigen::Vector3f& hi) noexcept {
+  std::uint32_t out = 0;
+  for (int lane = 0; lane < 16; ++lane) {
+    if (!((lanes >> lane) & 1u)) continue;
+    const std::size_t p = static_cast<std::size_t>(v0 + (lane >> 2)) * r.width + u0 + (lane & 3);
+    if (!(r.depth[p] >= zcut)) continue;
+    const std::uint32_t i = r.ray[p];
+    if (segmentCrossesBox(o, Eigen::Vector3f(r.x[i], r.y[i], r.z[i]), lo, hi)) out |= 1u << lane;
+  }
+  return out;
+}
+
+std::uint32_t tileRaysCrossingBox(const ImageRays& rays, int u0, int v0, std::uint32_t lanes,
+                                  float zcut, const Eigen::Vector3f& o, const Eigen::Vector3f& lo,
+                                  const Eigen::Vector3f& hi) noexcept {
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) return tileAvx512(rays, u0, v0, lanes & 0xFFFFu, zcut, o, lo, hi);
+#endif
+  return tileRaysCrossingBoxReference(rays, u0, v0, lanes, zcut, o, lo, hi);
+}
+
+}  // namespace dangermap::kernels

@@ -1,0 +1,109 @@
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "common/simd_levels.hpp"
+#include "dangermap/kernels/tile_rays.hpp"
+
+namespace dangermap::kernels {
+namespace {
+
+// A 12 × 8 image whose rays run from o to ends scattered around and through a 5 cm box, some
+// along an axis (d == 0 on one or two axes), some ending on its faces or inside it, some
+// pixels without a ray (depth -1).
+struct Scene {
+  int width = 12, height = 8;
+  std::vector<float> depth, x, y, z;
+  std::vector<std::uint32_t> ray;
+  ImageRays rays() const { return {depth.data(), ray.data(), x.data(), y.data(), z.data(), width}; }
+};
+
+Scene makeScene(const Eigen::Vector3f& o, const Eigen::Vector3f& lo, const Eigen::Vector3f& hi,
+                std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-0.1f, 0.15f);
+  std::uniform_int_distribution<int> kind(0, 9);
+  Scene s;
+  const int n = s.width * s.height;
+  s.depth.assign(n, -1.0f);
+  s.ray.assign(n, 0xFFFFFFFFu);  // never read without a ray
+  for (int p = 0; p < n; ++p) {
+    const int k = kind(rng);
+    if (k == 0) continue;  // no ray
+    Eigen::Vector3f e(u(rng), u(rng), u(rng));
+    if (k == 1) e.x() = o.x();                 // no motion along x
+    if (k == 2) e.y() = o.y(), e.z() = o.z();  // along x only
+    if (k == 3) e.x() = hi.x();                // ends on a face plane
+    if (k == 4) e = 0.5f * (lo + hi);          // ends inside
+    if (k == 5) e.z() = lo.z();
+    s.ray[p] = static_cast<std::uint32_t>(s.x.size());
+    s.x.push_back(e.x());
+    s.y.push_back(e.y());
+    s.z.push_back(e.z());
+    s.depth[p] = (e - o).norm();  // any monotone depth will do for the test
+  }
+  return s;
+}
+
+TEST(TileRays, EveryPathEqualsTheReference) {
+  const Eigen::Vector3f lo(0.0f, 0.0f, 0.0f), hi(0.05f, 0.05f, 0.05f);
+  std::size_t crossings = 0, cases = 0;
+  for (std::uint32_t seed = 1; seed <= 40; ++seed) {
+    // Origins outside the box, inside its slabs on one or two axes (d == 0 lanes then pass or
+    // fail by the origin), inside it, and on its slab faces x = hi and x = lo.
+    for (const Eigen::Vector3f& o :
+         {Eigen::Vector3f(-0.3f, -0.2f, -0.25f), Eigen::Vector3f(0.02f, -0.3f, 0.2f),
+          Eigen::Vector3f(0.02f, 0.03f, -0.4f), Eigen::Vector3f(0.3f, 0.07f, 0.01f),
+          Eigen::Vector3f(0.01f, 0.01f, 0.01f), Eigen::Vector3f(0.05f, -0.3f, 0.2f),
+          Eigen::Vector3f(0.0f, -0.3f, 0.2f)}) {
+      const Scene s = makeScene(o, lo, hi, seed);
+      for (int v0 = 0; v0 + 4 <= s.height; v0 += 2) {
+        for (int u0 = 0; u0 + 4 <= s.width; u0 += 3) {
+          for (const std::uint32_t lanes : {0xFFFFu, 0x0F0Fu, 0x6666u, 0x0001u, 0x0u}) {
+            for (const float zcut : {-0.5f, 0.1f, 0.3f}) {
+              const std::uint32_t ref =
+                  tileRaysCrossingBoxReference(s.rays(), u0, v0, lanes, zcut, o, lo, hi);
+              // The reference is segmentCrossesBox itself, pixel by pixel.
+              for (int lane = 0; lane < 16; ++lane) {
+                const int p = (v0 + lane / 4) * s.width + u0 + lane % 4;
+                const bool want =
+                    ((lanes >> lane) & 1u) && s.depth[p] >= zcut &&
+                    segmentCrossesBox(
+                        o, Eigen::Vector3f(s.x[s.ray[p]], s.y[s.ray[p]], s.z[s.ray[p]]), lo, hi);
+                ASSERT_EQ(((ref >> lane) & 1u) != 0, want);
+              }
+              for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+                const test::ScopedSimdCap cap(level);
+                ASSERT_EQ(tileRaysCrossingBox(s.rays(), u0, v0, lanes, zcut, o, lo, hi), ref)
+                    << toString(level) << " seed " << seed << " tile " << u0 << "," << v0;
+              }
+              crossings += static_cast<std::size_t>(__builtin_popcount(ref));
+              ++cases;
+            }
+          }
+        }
+      }
+    }
+  }
+  // Both outcomes occur often.
+  EXPECT_GT(crossings, cases);
+  EXPECT_LT(crossings, 8 * cases);
+}
+
+TEST(TileRays, SegmentCrossesBoxCases) {
+  const Eigen::Vector3f lo(0, 0, 0), hi(1, 1, 1);
+  const Eigen::Vector3f o(-1, 0.5f, 0.5f);
+  EXPECT_TRUE(segmentCrossesBox(o, {2, 0.5f, 0.5f}, lo, hi));       // through
+  EXPECT_TRUE(segmentCrossesBox(o, {0.5f, 0.5f, 0.5f}, lo, hi));    // ends inside
+  EXPECT_FALSE(segmentCrossesBox(o, {-0.5f, 0.5f, 0.5f}, lo, hi));  // ends before
+  EXPECT_FALSE(segmentCrossesBox(o, {0, 0.5f, 0.5f}, lo, hi));      // only touches the face
+  EXPECT_FALSE(segmentCrossesBox(o, {2, 3.5f, 0.5f}, lo, hi));      // passes beside
+  EXPECT_TRUE(segmentCrossesBox({0.5f, -1, 0.5f}, {0.5f, 2, 0.5f}, lo, hi));   // d = 0 on x, z
+  EXPECT_FALSE(segmentCrossesBox({1.0f, -1, 0.5f}, {1.0f, 2, 0.5f}, lo, hi));  // on x = hi
+  EXPECT_TRUE(segmentCrossesBox({0.0f, -1, 0.5f}, {0.0f, 2, 0.5f}, lo, hi));   // on x = lo
+}
+
+}  // namespace
+}  // namespace dangermap::kernels
