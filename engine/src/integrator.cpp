@@ -1077,7 +1077,8 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const Eigen::Vector3f edge_z = T_cam_base.linear().col(2) * fres;
       // The footprint scan tests whole 4×4 tiles at once with AVX-512 (kernels/tile_rays.hpp);
       // elsewhere pixel by pixel, stopping at the first crossing.
-      static_assert(kTileShift == 2, "tileRaysCrossingBox tests 4x4 tiles");
+      static_assert(kTileShift == 2 && kCoarseShift == 2,
+                    "tileRaysCrossingBox and blockAtLeast test 4x4 pixels and 4x4 tiles");
       const bool tile_simd = kernels::simdLevel() >= kernels::SimdLevel::kAvx512;
       const kernels::ImageRays image_rays{s.px_depth.data(), s.px_index.data(), s.all.x.data(),
                                           s.all.y.data(),    s.all.z.data(),    W};
@@ -1212,6 +1213,44 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           v0 = std::max(0, static_cast<int>(std::floor(vmin)) - 2);
           v1 = std::min(H - 1, static_cast<int>(std::ceil(vmax)) + 2);
         }
+        // One tile of the footprint (its deepest ray already past the cut): whether a pixel's
+        // ray crosses the box and ends outside it; that pixel is remembered.
+        auto scanTile = [&](int tv, int tu) {
+          const int va = std::max(v0, tv << kTileShift);
+          const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
+          const int ua = std::max(u0, tu << kTileShift);
+          const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
+          const int ut = tu << kTileShift, vt = tv << kTileShift;
+          if (tile_simd && ut + 4 <= W && vt + 4 <= H) {
+            // The tile's pixels within the footprint, 16 lanes at once; then, in the
+            // order of the scalar scan, the first whose ray does not end in the box.
+            const std::uint32_t row_bits = ((2u << (ub - ua)) - 1u) << (ua - ut);
+            std::uint32_t lanes = 0;
+            for (int v = va; v <= vb; ++v) lanes |= row_bits << (4 * (v - vt));
+            std::uint32_t hit =
+                kernels::tileRaysCrossingBox(image_rays, ut, vt, lanes, zcut, origin, lo, hi);
+            while (hit != 0) {
+              const int lane = __builtin_ctz(hit);
+              hit &= hit - 1;
+              const std::size_t p = static_cast<std::size_t>(vt + (lane >> 2)) * W +
+                                    static_cast<std::size_t>(ut + (lane & 3));
+              if (endsOutside(p)) {
+                remember(p);
+                return true;
+              }
+            }
+            return false;
+          }
+          for (int v = va; v <= vb; ++v) {
+            for (int uu = ua; uu <= ub; ++uu) {
+              if (crosses(static_cast<std::size_t>(v) * W + uu)) {
+                remember(static_cast<std::size_t>(v) * W + uu);
+                return true;
+              }
+            }
+          }
+          return false;
+        };
         bool found = false;
         // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
         // decides, so the order of the scan does not change the answer.
@@ -1226,46 +1265,28 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
             const int tvb = std::min(tv1, ((cv + 1) << kCoarseShift) - 1);
             const int tua = std::max(tu0, cu << kCoarseShift);
             const int tub = std::min(tu1, ((cu + 1) << kCoarseShift) - 1);
+            if (tile_simd && ((cu + 1) << kCoarseShift) <= tiles_w &&
+                ((cv + 1) << kCoarseShift) <= tiles_h) {
+              // The coarse tile's 16 tiles tested at once, then scanned in the loops' order.
+              const int cu0 = cu << kCoarseShift, cv0 = cv << kCoarseShift;
+              const std::uint32_t cols = ((2u << (tub - tua)) - 1u) << (tua - cu0);
+              std::uint32_t want = 0;
+              for (int tv = tva; tv <= tvb; ++tv) want |= cols << (4 * (tv - cv0));
+              std::uint32_t pass =
+                  want & kernels::blockAtLeast(s.tile_depth.data(), tiles_w, cu0, cv0, zcut);
+              while (pass != 0 && !found) {
+                const int lane = __builtin_ctz(pass);
+                pass &= pass - 1;
+                found = scanTile(cv0 + (lane >> 2), cu0 + (lane & 3));
+              }
+              continue;
+            }
             for (int tv = tva; tv <= tvb && !found; ++tv) {
               for (int tu = tua; tu <= tub && !found; ++tu) {
                 if (!(s.tile_depth[static_cast<std::size_t>(tv) * tiles_w + tu] >= zcut)) {
                   continue;
                 }
-                const int va = std::max(v0, tv << kTileShift);
-                const int vb = std::min(v1, ((tv + 1) << kTileShift) - 1);
-                const int ua = std::max(u0, tu << kTileShift);
-                const int ub = std::min(u1, ((tu + 1) << kTileShift) - 1);
-                const int ut = tu << kTileShift, vt = tv << kTileShift;
-                if (tile_simd && ut + 4 <= W && vt + 4 <= H) {
-                  // The tile's pixels within the footprint, 16 lanes at once; then, in the
-                  // order of the scalar scan, the first whose ray does not end in the box.
-                  const std::uint32_t row_bits = ((2u << (ub - ua)) - 1u) << (ua - ut);
-                  std::uint32_t lanes = 0;
-                  for (int v = va; v <= vb; ++v) lanes |= row_bits << (4 * (v - vt));
-                  std::uint32_t hit =
-                      kernels::tileRaysCrossingBox(image_rays, ut, vt, lanes, zcut, origin, lo, hi);
-                  while (hit != 0) {
-                    const int lane = __builtin_ctz(hit);
-                    hit &= hit - 1;
-                    const std::size_t p = static_cast<std::size_t>(vt + (lane >> 2)) * W +
-                                          static_cast<std::size_t>(ut + (lane & 3));
-                    if (endsOutside(p)) {
-                      remember(p);
-                      found = true;
-                      break;
-                    }
-                  }
-                  continue;
-                }
-                for (int v = va; v <= vb && !found; ++v) {
-                  for (int uu = ua; uu <= ub; ++uu) {
-                    if (crosses(static_cast<std::size_t>(v) * W + uu)) {
-                      remember(static_cast<std::size_t>(v) * W + uu);
-                      found = true;
-                      break;
-                    }
-                  }
-                }
+                found = scanTile(tv, tu);
               }
             }
           }

@@ -61,9 +61,37 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t tile
   return static_cast<std::uint32_t>(alive & _mm512_cmp_ps_mask(t0, t1, _CMP_LT_OQ));
 }
 
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t blockAvx512(
+    const float* values, int stride, int u0, int v0, float cut) {
+  const float* row = values + static_cast<std::size_t>(v0) * stride + u0;
+  const std::size_t w = static_cast<std::size_t>(stride);
+  __m512 v = _mm512_castps128_ps512(_mm_loadu_ps(row));
+  v = _mm512_insertf32x4(v, _mm_loadu_ps(row + w), 1);
+  v = _mm512_insertf32x4(v, _mm_loadu_ps(row + 2 * w), 2);
+  v = _mm512_insertf32x4(v, _mm_loadu_ps(row + 3 * w), 3);
+  return _mm512_cmp_ps_mask(v, _mm512_set1_ps(cut), _CMP_GE_OQ);
+}
+
 #endif  // DANGERMAP_X86
 
 }  // namespace
+
+std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int v0,
+                                    float cut) noexcept {
+  std::uint32_t out = 0;
+  for (int lane = 0; lane < 16; ++lane) {
+    const float v = values[static_cast<std::size_t>(v0 + (lane >> 2)) * stride + u0 + (lane & 3)];
+    if (v >= cut) out |= 1u << lane;
+  }
+  return out;
+}
+
+std::uint32_t blockAtLeast(const float* values, int stride, int u0, int v0, float cut) noexcept {
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) return blockAvx512(values, stride, u0, v0, cut);
+#endif
+  return blockAtLeastReference(values, stride, u0, v0, cut);
+}
 
 std::uint32_t tileRaysCrossingBoxReference(const ImageRays& r, int u0, int v0, std::uint32_t lanes,
                                            float zcut, const Eigen::Vector3f& o,

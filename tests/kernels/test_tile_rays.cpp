@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -90,6 +91,30 @@ TEST(TileRays, EveryPathEqualsTheReference) {
   // Both outcomes occur often.
   EXPECT_GT(crossings, cases);
   EXPECT_LT(crossings, 8 * cases);
+}
+
+TEST(TileRays, BlockAtLeastEqualsTheReference) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 3.0f);
+  std::vector<float> values(9 * 7);
+  for (float& v : values) v = u(rng);
+  values[10] = std::numeric_limits<float>::quiet_NaN();
+  values[11] = 1.0f;  // equal to a cut below
+  for (int v0 = 0; v0 + 4 <= 7; ++v0) {
+    for (int u0 = 0; u0 + 4 <= 9; ++u0) {
+      for (const float cut : {-2.0f, 0.0f, 1.0f, 2.5f, 4.0f}) {
+        const std::uint32_t ref = blockAtLeastReference(values.data(), 9, u0, v0, cut);
+        for (int lane = 0; lane < 16; ++lane) {
+          const float v = values[(v0 + lane / 4) * 9 + u0 + lane % 4];
+          ASSERT_EQ(((ref >> lane) & 1u) != 0, v >= cut);
+        }
+        for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+          const test::ScopedSimdCap cap(level);
+          ASSERT_EQ(blockAtLeast(values.data(), 9, u0, v0, cut), ref) << toString(level);
+        }
+      }
+    }
+  }
 }
 
 TEST(TileRays, SegmentCrossesBoxCases) {

@@ -60,4 +60,13 @@ std::uint32_t tileRaysCrossingBoxReference(const ImageRays& rays, int u0, int v0
                                            const Eigen::Vector3f& o, const Eigen::Vector3f& lo,
                                            const Eigen::Vector3f& hi) noexcept;
 
+/// The entries of the 4 × 4 block at (u0, v0) of a row-major array of `stride` columns (the
+/// whole block inside it) that are >= `cut` (ordered: NaN is not): bit 4·row + column.
+/// AVX-512 when the CPU has it; the same mask as blockAtLeastReference.
+std::uint32_t blockAtLeast(const float* values, int stride, int u0, int v0, float cut) noexcept;
+
+/// Plain scalar reference of blockAtLeast.
+std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int v0,
+                                    float cut) noexcept;
+
 }  // namespace dangermap::kernels
