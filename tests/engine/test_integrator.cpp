@@ -10,6 +10,7 @@
 #include <tuple>
 
 #include "common/octomap_keys.hpp"
+#include "common/simd_levels.hpp"
 #include "common/synthetic.hpp"
 #include "dangermap/engine/integrator.hpp"
 #include "dangermap/error.hpp"
@@ -235,67 +236,77 @@ std::map<VoxelKey, float> costs(const engine::MapReader& m) {
   return out;
 }
 
+// At every SIMD level this CPU has: the projective backend's tile tests differ by level.
 TEST(IntegratorBackends, ProjectiveAndEmbreeEqualDdaOnCostedVoxels) {
-  const auto frames = movingObstacleSequence();
-  Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
-  Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
-  Integrator emb(plainConfig(RayMode::kExact, FreeSpaceBackend::kEmbree));
-  std::size_t free_total = 0;
-  for (const auto& f : frames) {
-    const auto a = dda.integrate(f);
-    const auto b = proj.integrate(f);
-    const auto c = emb.integrate(f);
-    EXPECT_EQ(b.backend, FreeSpaceBackend::kProjective);
-    EXPECT_EQ(c.backend, FreeSpaceBackend::kEmbree);
-    EXPECT_EQ(a.observed_free, b.observed_free) << "projective, stamp " << f.stamp_s;
-    EXPECT_EQ(a.observed_free, c.observed_free) << "embree, stamp " << f.stamp_s;
-    free_total += a.observed_free;
-  }
-  EXPECT_GT(free_total, 50u);
-  auto listDifferences = [](const std::map<VoxelKey, float>& a, const std::map<VoxelKey, float>& b,
-                            const char* name) {
-    std::size_t n = 0;
-    for (const auto& [k, c] : a) {
-      auto it = b.find(k);
-      if (it == b.end() || it->second != c) {
-        if (n++ < 10) {
-          std::cout << "  " << name << " differs at (" << k.x << ", " << k.y << ", " << k.z
-                    << "): dda " << c << ", other " << (it == b.end() ? 0.0f : it->second) << "\n";
+  for (const kernels::SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    SCOPED_TRACE(kernels::toString(level));
+    const auto frames = movingObstacleSequence();
+    Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+    Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
+    Integrator emb(plainConfig(RayMode::kExact, FreeSpaceBackend::kEmbree));
+    std::size_t free_total = 0;
+    for (const auto& f : frames) {
+      const auto a = dda.integrate(f);
+      const auto b = proj.integrate(f);
+      const auto c = emb.integrate(f);
+      EXPECT_EQ(b.backend, FreeSpaceBackend::kProjective);
+      EXPECT_EQ(c.backend, FreeSpaceBackend::kEmbree);
+      EXPECT_EQ(a.observed_free, b.observed_free) << "projective, stamp " << f.stamp_s;
+      EXPECT_EQ(a.observed_free, c.observed_free) << "embree, stamp " << f.stamp_s;
+      free_total += a.observed_free;
+    }
+    EXPECT_GT(free_total, 50u);
+    auto listDifferences = [](const std::map<VoxelKey, float>& a,
+                              const std::map<VoxelKey, float>& b, const char* name) {
+      std::size_t n = 0;
+      for (const auto& [k, c] : a) {
+        auto it = b.find(k);
+        if (it == b.end() || it->second != c) {
+          if (n++ < 10) {
+            std::cout << "  " << name << " differs at (" << k.x << ", " << k.y << ", " << k.z
+                      << "): dda " << c << ", other " << (it == b.end() ? 0.0f : it->second)
+                      << "\n";
+          }
         }
       }
-    }
-    return n;
-  };
-  EXPECT_EQ(listDifferences(costs(dda.map()), costs(proj.map()), "projective"), 0u);
-  EXPECT_EQ(listDifferences(costs(dda.map()), costs(emb.map()), "embree"), 0u);
+      return n;
+    };
+    EXPECT_EQ(listDifferences(costs(dda.map()), costs(proj.map()), "projective"), 0u);
+    EXPECT_EQ(listDifferences(costs(dda.map()), costs(emb.map()), "embree"), 0u);
+  }
 }
 
 // The projective backend tries first the pixel that crossed a voxel on the camera's last
 // frame. A camera that moves between frames (a wrist camera) makes those hints wrong; the
 // answer must still be the DDA's.
 TEST(IntegratorBackends, ProjectiveEqualsDdaWhenTheCameraMoves) {
-  // Exact mode: the projective backend casts a ray per pixel in either mode (the DDA per
-  // endpoint voxel in discretized mode).
-  Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
-  Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
-  std::size_t free_total = 0;
-  for (int i = 0; i < 8; ++i) {
-    auto boxes = testing::defaultBoxes();
-    const double y = -0.6 + 0.15 * i;
-    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
-    // Still for three frames (the hints hold), then a new viewpoint every frame.
-    const double a = i < 3 ? 0.0 : 0.25 * (i - 2);
-    const Eigen::Vector3d eye(1.9 * std::cos(a) - 0.8 * std::sin(a),
-                              1.9 * std::sin(a) + 0.8 * std::cos(a), 1.2 + 0.05 * i);
-    const Frame f = cameraFrame(0.1 * i, 0, boxes, eye, 200, 160);
-    const auto sa = dda.integrate(f);
-    const auto sb = proj.integrate(f);
-    ASSERT_EQ(sb.backend, FreeSpaceBackend::kProjective);
-    EXPECT_EQ(sa.observed_free, sb.observed_free) << "frame " << i;
-    free_total += sa.observed_free;
+  for (const kernels::SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    SCOPED_TRACE(kernels::toString(level));
+    // Exact mode: the projective backend casts a ray per pixel in either mode (the DDA per
+    // endpoint voxel in discretized mode).
+    Integrator dda(plainConfig(RayMode::kExact, FreeSpaceBackend::kDda));
+    Integrator proj(plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective));
+    std::size_t free_total = 0;
+    for (int i = 0; i < 8; ++i) {
+      auto boxes = testing::defaultBoxes();
+      const double y = -0.6 + 0.15 * i;
+      boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
+      // Still for three frames (the hints hold), then a new viewpoint every frame.
+      const double a = i < 3 ? 0.0 : 0.25 * (i - 2);
+      const Eigen::Vector3d eye(1.9 * std::cos(a) - 0.8 * std::sin(a),
+                                1.9 * std::sin(a) + 0.8 * std::cos(a), 1.2 + 0.05 * i);
+      const Frame f = cameraFrame(0.1 * i, 0, boxes, eye, 200, 160);
+      const auto sa = dda.integrate(f);
+      const auto sb = proj.integrate(f);
+      ASSERT_EQ(sb.backend, FreeSpaceBackend::kProjective);
+      EXPECT_EQ(sa.observed_free, sb.observed_free) << "frame " << i;
+      free_total += sa.observed_free;
+    }
+    EXPECT_GT(free_total, 50u);
+    EXPECT_EQ(costs(dda.map()), costs(proj.map()));
   }
-  EXPECT_GT(free_total, 50u);
-  EXPECT_EQ(costs(dda.map()), costs(proj.map()));
 }
 
 TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
