@@ -347,9 +347,29 @@ __attribute__((target("avx2"))) std::size_t collectNearAvx2(const float* cx, con
   return count;
 }
 
-#endif
+// The same in 16 lanes (arrays padded to a multiple of 16), the survivors compressed by mask.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t collectNearAvx512(
+    const float* cx, const float* cy, const float* cz, std::size_t m, float qx, float qy, float qz,
+    float tau, float* out) {
+  const __m512 vqx = _mm512_set1_ps(qx);
+  const __m512 vqy = _mm512_set1_ps(qy);
+  const __m512 vqz = _mm512_set1_ps(qz);
+  const __m512 vtau = _mm512_set1_ps(tau);
+  std::size_t count = 0;
+  for (std::size_t j = 0; j < m; j += 16) {
+    const __m512 dx = _mm512_sub_ps(vqx, _mm512_loadu_ps(cx + j));
+    const __m512 dy = _mm512_sub_ps(vqy, _mm512_loadu_ps(cy + j));
+    const __m512 dz = _mm512_sub_ps(vqz, _mm512_loadu_ps(cz + j));
+    const __m512 d2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)),
+                                    _mm512_mul_ps(dz, dz));
+    const __mmask16 pass = _mm512_cmp_ps_mask(d2, vtau, _CMP_LE_OQ);
+    _mm512_storeu_ps(out + count, _mm512_maskz_compress_ps(pass, d2));
+    count += static_cast<std::size_t>(__builtin_popcount(pass));
+  }
+  return count;
+}
 
-using detail::haveAvx2;
+#endif
 
 std::size_t collectNearScalar(const float* cx, const float* cy, const float* cz, std::size_t m,
                               float qx, float qy, float qz, float tau, float* out) {
@@ -362,21 +382,22 @@ std::size_t collectNearScalar(const float* cx, const float* cy, const float* cz,
   return count;
 }
 
-// Per-task scratch: the gathered candidates (padded to a multiple of 8 with NaN) and the
+// Per-task scratch: the gathered candidates (padded to a multiple of 16 with NaN) and the
 // distances that passed.
+constexpr std::size_t kPad = 16;
 struct Scratch {
-  bool simd = false;  // use the AVX2 kernel
+  SimdLevel simd = SimdLevel::kPortable;  // which collectNear kernel
   std::vector<float> x, y, z;
   std::vector<float> near;
   std::size_t m = 0;
 
-  explicit Scratch(bool use_simd) : simd(use_simd) {}
+  explicit Scratch(SimdLevel level) : simd(level) {}
 
   void clear() { m = 0; }
   void append(const CellGrid& g, std::uint32_t first, std::uint32_t last) {
     const std::size_t add = last - first;
-    if (x.size() < m + add + 8) {
-      const std::size_t cap = 2 * (m + add + 8);
+    if (x.size() < m + add + kPad) {
+      const std::size_t cap = 2 * (m + add + kPad);
       x.resize(cap);
       y.resize(cap);
       z.resize(cap);
@@ -387,22 +408,27 @@ struct Scratch {
     m += add;
   }
   void pad() {
-    if (x.size() < m + 8) {
-      x.resize(m + 8);
-      y.resize(m + 8);
-      z.resize(m + 8);
+    if (x.size() < m + kPad) {
+      x.resize(m + kPad);
+      y.resize(m + kPad);
+      z.resize(m + kPad);
     }
     const float nan = std::numeric_limits<float>::quiet_NaN();
-    for (std::size_t j = m; j < m + 8; ++j) x[j] = y[j] = z[j] = nan;
-    if (near.size() < m + 8) near.resize(m + 8);
+    for (std::size_t j = m; j < m + kPad; ++j) x[j] = y[j] = z[j] = nan;
+    if (near.size() < m + kPad) near.resize(m + kPad);
   }
   std::size_t collect(float qx, float qy, float qz, float tau) {
-    const std::size_t padded = (m + 7) & ~std::size_t{7};
 #ifdef DANGERMAP_X86
-    if (simd) {
+    if (simd == SimdLevel::kAvx512) {
+      const std::size_t padded = (m + 15) & ~std::size_t{15};
+      return collectNearAvx512(x.data(), y.data(), z.data(), padded, qx, qy, qz, tau, near.data());
+    }
+    if (simd == SimdLevel::kAvx2) {
+      const std::size_t padded = (m + 7) & ~std::size_t{7};
       return collectNearAvx2(x.data(), y.data(), z.data(), padded, qx, qy, qz, tau, near.data());
     }
 #endif
+    const std::size_t padded = (m + 7) & ~std::size_t{7};
     return collectNearScalar(x.data(), y.data(), z.data(), padded, qx, qy, qz, tau, near.data());
   }
 };
@@ -567,7 +593,7 @@ float meanDistanceFar(const CellGrid& g, const std::int64_t c[3], float qx, floa
 // Mean k-NN distance of every sorted point of cells [cell_begin, cell_end), written to
 // mean[sorted index]. Each cell's 3×3×3 block is gathered once for all its points.
 void meanDistancesOfCells(const CellGrid& g, std::size_t cell_begin, std::size_t cell_end, int k,
-                          bool simd, float* mean) {
+                          SimdLevel simd, float* mean) {
   Scratch near(simd);   // the 3×3×3 block of the current cell
   Scratch ring2(simd);  // its 5×5×5 block, gathered when a point first needs it
   Scratch wide(simd);   // anything larger, per point
@@ -587,7 +613,7 @@ void meanDistancesOfCells(const CellGrid& g, std::size_t cell_begin, std::size_t
   }
 }
 
-std::size_t outlierMask(const PointsSoA& in, const OutlierRemovalParams& params, bool simd,
+std::size_t outlierMask(const PointsSoA& in, const OutlierRemovalParams& params, SimdLevel simd,
                         std::vector<std::uint8_t>& keep) {
   checkParams(params);
   const int k = params.mean_k;
@@ -616,13 +642,13 @@ std::size_t outlierMask(const PointsSoA& in, const OutlierRemovalParams& params,
 
 std::size_t statisticalOutlierMask(const PointsSoA& in, const OutlierRemovalParams& params,
                                    std::vector<std::uint8_t>& keep) {
-  return outlierMask(in, params, haveAvx2(), keep);
+  return outlierMask(in, params, simdLevel(), keep);
 }
 
 std::size_t detail::statisticalOutlierMaskPortable(const PointsSoA& in,
                                                    const OutlierRemovalParams& params,
                                                    std::vector<std::uint8_t>& keep) {
-  return outlierMask(in, params, false, keep);
+  return outlierMask(in, params, SimdLevel::kPortable, keep);
 }
 
 std::size_t statisticalOutlierMaskReference(const PointsSoA& in, const OutlierRemovalParams& params,

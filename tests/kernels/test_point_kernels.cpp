@@ -703,6 +703,12 @@ TEST(OutlierRemovalTest, MatchesBruteForceReference) {
         detail::statisticalOutlierMaskPortable(in, params, portable);
         EXPECT_EQ(fast, ref) << "k " << k << " mul " << mul;
         EXPECT_EQ(portable, ref) << "k " << k << " mul " << mul;
+        for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+          const test::ScopedSimdCap cap(level);
+          std::vector<std::uint8_t> at_level;
+          statisticalOutlierMask(in, params, at_level);
+          EXPECT_EQ(at_level, ref) << toString(level) << " k " << k << " mul " << mul;
+        }
       }
     }
   }
