@@ -369,7 +369,55 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t collec
   return count;
 }
 
+// The k + 1 smallest of v[0, count) (count <= 64, k + 1 <= count), sorted, to the front of
+// v: each value's rank is the number of values below it plus the equal ones before it, so
+// that every rank is distinct; the values of rank <= k go to their rank. The same values as
+// any correct selection, without the insertion's branches.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) void selectSmallestByRankAvx512(
+    float* v, std::size_t count, int k) {
+  __m512 block[4];
+  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  const std::size_t blocks = (count + 15) / 16;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const std::size_t left = count - 16 * b;
+    const auto lanes = static_cast<__mmask16>(left >= 16 ? 0xFFFFu : (1u << left) - 1u);
+    block[b] = _mm512_mask_loadu_ps(inf, lanes, v + 16 * b);
+  }
+  float out[kSmallSelection];
+  const auto need = static_cast<std::uint32_t>(k) + 1;
+  for (std::size_t i = 0; i < count; ++i) {
+    const __m512 vi = _mm512_set1_ps(v[i]);
+    std::uint32_t rank = 0;
+    for (std::size_t b = 0; b < blocks; ++b) {
+      const __mmask16 below = _mm512_cmp_ps_mask(block[b], vi, _CMP_LT_OQ);
+      // Equal values at positions before i: lanes 16·b + j < i.
+      const std::size_t first = 16 * b;
+      const std::uint32_t before =
+          i <= first ? 0u : (i - first >= 16 ? 0xFFFFu : (1u << (i - first)) - 1u);
+      const __mmask16 equal_before =
+          static_cast<__mmask16>(_mm512_cmp_ps_mask(block[b], vi, _CMP_EQ_OQ) & before);
+      rank += static_cast<std::uint32_t>(__builtin_popcount(below)) +
+              static_cast<std::uint32_t>(__builtin_popcount(equal_before));
+    }
+    if (rank < need) out[rank] = v[i];
+  }
+  std::copy(out, out + need, v);
+}
+
 #endif
+
+// selectSmallest, by rank with AVX-512 when asked and the count allows.
+void selectSmallestAt(std::vector<float>& d, std::size_t count, int k, SimdLevel simd) {
+#ifdef DANGERMAP_X86
+  if (simd == SimdLevel::kAvx512 && count <= kSmallSelection) {
+    selectSmallestByRankAvx512(d.data(), count, k);
+    return;
+  }
+#else
+  (void)simd;
+#endif
+  selectSmallest(d, count, k);
+}
 
 std::size_t collectNearScalar(const float* cx, const float* cy, const float* cz, std::size_t m,
                               float qx, float qy, float qz, float tau, float* out) {
@@ -547,7 +595,7 @@ bool meanDistanceInBlock(const CellGrid& g, const Block& b, Scratch& s, float qx
   }
   if (count < need) count = s.collect(qx, qy, qz, tau);
   if (count >= need) {
-    selectSmallest(s.near, count, k);
+    selectSmallestAt(s.near, count, k, s.simd);
     mean = meanDistance(s.near.data(), k);
     hint_d2 = s.near[static_cast<std::size_t>(k)];
     return true;
@@ -585,7 +633,7 @@ float meanDistanceFar(const CellGrid& g, const std::int64_t c[3], float qx, floa
   }
   gatherBall(g, qx, qy, qz, std::sqrt(static_cast<double>(kth_d2)), wide);
   const std::size_t count = wide.collect(qx, qy, qz, kth_d2);
-  selectSmallest(wide.near, count, k);
+  selectSmallestAt(wide.near, count, k, wide.simd);
   hint_d2 = wide.near[static_cast<std::size_t>(k)];
   return meanDistance(wide.near.data(), k);
 }
