@@ -130,6 +130,36 @@ std::size_t cropBlockScalar(const CropConstants& k, const float* x, const float*
   return kept;
 }
 
+// The verdicts of one vector's lanes, as classify() gives them, from the lane masks of its
+// tests (`lanes`: the vector's lanes, `dropped`: 0 without a drop mask): the non-finite,
+// out-of-range, masked and cropped lanes are counted and the kept ones returned. Shared by
+// the SIMD kernels of every width.
+struct LaneCounts {
+  std::size_t non_finite = 0;
+  std::size_t out_of_range = 0;
+  std::size_t masked = 0;
+  std::size_t cropped = 0;
+};
+
+inline unsigned keptLanes(unsigned lanes, unsigned finite, unsigned in_range, unsigned dropped,
+                          unsigned inside, LaneCounts& c) {
+  unsigned pass = finite & in_range;
+  c.non_finite += static_cast<std::size_t>(__builtin_popcount(~finite & lanes));
+  c.out_of_range += static_cast<std::size_t>(__builtin_popcount(finite & ~in_range & lanes));
+  c.masked += static_cast<std::size_t>(__builtin_popcount(pass & dropped));
+  pass &= ~dropped;
+  c.cropped += static_cast<std::size_t>(__builtin_popcount(pass & ~inside & lanes));
+  return pass & inside;
+}
+
+inline void addCounts(const LaneCounts& c, std::size_t kept, CropStats& stats) {
+  stats.kept += kept;
+  stats.non_finite += c.non_finite;
+  stats.out_of_range += c.out_of_range;
+  stats.masked += c.masked;
+  stats.cropped += c.cropped;
+}
+
 #ifdef DANGERMAP_X86
 
 using detail::kPermute;
@@ -160,10 +190,7 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
   const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
 
   std::size_t kept = 0;
-  std::size_t non_finite = 0;
-  std::size_t out_of_range = 0;
-  std::size_t masked = 0;
-  std::size_t cropped = 0;
+  LaneCounts counts;
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
     const __m256 px = _mm256_loadu_ps(x + i);
@@ -176,7 +203,7 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
         _mm256_cmp_ps(_mm256_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ));
     const unsigned finite_bits = static_cast<unsigned>(_mm256_movemask_ps(finite));
     if (finite_bits == 0) {  // eight invalid pixels (depth images hold them in runs)
-      non_finite += 8;
+      counts.non_finite += 8;
       continue;
     }
     const __m256 range2 = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(px, px), _mm256_mul_ps(py, py)),
@@ -206,19 +233,15 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
     }
     const unsigned range_bits = static_cast<unsigned>(_mm256_movemask_ps(in_range));
     const unsigned inside_bits = static_cast<unsigned>(_mm256_movemask_ps(inside));
-    unsigned pass_bits = finite_bits & range_bits;
-    non_finite += static_cast<std::size_t>(__builtin_popcount(~finite_bits & 0xFFu));
-    out_of_range += static_cast<std::size_t>(__builtin_popcount(finite_bits & ~range_bits & 0xFFu));
+    unsigned drop_bits = 0;
     if (drop != nullptr) {  // eight mask bytes → one bit per lane
       const __m256i m =
           _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(drop + i)));
-      const unsigned drop_bits = static_cast<unsigned>(
+      drop_bits = static_cast<unsigned>(
           _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpgt_epi32(m, _mm256_setzero_si256()))));
-      masked += static_cast<std::size_t>(__builtin_popcount(pass_bits & drop_bits));
-      pass_bits &= ~drop_bits;
     }
-    const unsigned keep_bits = pass_bits & inside_bits;
-    cropped += static_cast<std::size_t>(__builtin_popcount(pass_bits & ~inside_bits & 0xFFu));
+    const unsigned keep_bits =
+        keptLanes(0xFFu, finite_bits, range_bits, drop_bits, inside_bits, counts);
 
     const __m256i perm =
         _mm256_load_si256(reinterpret_cast<const __m256i*>(kPermute.lanes[keep_bits]));
@@ -231,11 +254,7 @@ __attribute__((target("avx2"))) std::size_t cropBlockAvx2(const CropConstants& k
                         _mm256_permutevar8x32_epi32(index, perm));
     kept += static_cast<std::size_t>(__builtin_popcount(keep_bits));
   }
-  stats.kept += kept;
-  stats.non_finite += non_finite;
-  stats.out_of_range += out_of_range;
-  stats.masked += masked;
-  stats.cropped += cropped;
+  addCounts(counts, kept, stats);
   return cropBlockScalar(k, x + i, y + i, z + i, drop != nullptr ? drop + i : nullptr, n - i,
                          first_index + static_cast<std::uint32_t>(i), buf, kept, stats);
 }
@@ -268,10 +287,7 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
 
   std::size_t kept = 0;
-  std::size_t non_finite = 0;
-  std::size_t out_of_range = 0;
-  std::size_t masked = 0;
-  std::size_t cropped = 0;
+  LaneCounts counts;
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
     const __m512 px = _mm512_loadu_ps(x + i);
@@ -282,7 +298,7 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
                              _mm512_cmp_ps_mask(_mm512_and_ps(py, abs_mask), flt_max, _CMP_LE_OQ) &
                              _mm512_cmp_ps_mask(_mm512_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ);
     if (finite == 0) {  // sixteen invalid pixels (depth images hold them in runs)
-      non_finite += 16;
+      counts.non_finite += 16;
       continue;
     }
     const __m512 range2 = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(px, px), _mm512_mul_ps(py, py)),
@@ -310,21 +326,13 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
         inside &= _mm512_cmp_ps_mask(q[a], bmax[a], _CMP_LE_OQ);
       }
     }
-    const unsigned finite_bits = finite;
-    const unsigned range_bits = in_range;
-    const unsigned inside_bits = inside;
-    unsigned pass_bits = finite_bits & range_bits;
-    non_finite += static_cast<std::size_t>(__builtin_popcount(~finite_bits & 0xFFFFu));
-    out_of_range +=
-        static_cast<std::size_t>(__builtin_popcount(finite_bits & ~range_bits & 0xFFFFu));
+    unsigned drop_bits = 0;
     if (drop != nullptr) {  // sixteen mask bytes → one bit per lane
       const __m128i m = _mm_loadu_si128(reinterpret_cast<const __m128i*>(drop + i));
-      const unsigned drop_bits = _mm_test_epi8_mask(m, m);
-      masked += static_cast<std::size_t>(__builtin_popcount(pass_bits & drop_bits));
-      pass_bits &= ~drop_bits;
+      drop_bits = _mm_test_epi8_mask(m, m);
     }
-    const auto keep = static_cast<__mmask16>(pass_bits & inside_bits);
-    cropped += static_cast<std::size_t>(__builtin_popcount(pass_bits & ~inside_bits & 0xFFFFu));
+    const auto keep =
+        static_cast<__mmask16>(keptLanes(0xFFFFu, finite, in_range, drop_bits, inside, counts));
 
     _mm512_storeu_ps(buf.x + kept, _mm512_maskz_compress_ps(keep, q[0]));
     _mm512_storeu_ps(buf.y + kept, _mm512_maskz_compress_ps(keep, q[1]));
@@ -334,11 +342,7 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
     _mm512_storeu_si512(buf.index + kept, _mm512_maskz_compress_epi32(keep, index));
     kept += static_cast<std::size_t>(__builtin_popcount(keep));
   }
-  stats.kept += kept;
-  stats.non_finite += non_finite;
-  stats.out_of_range += out_of_range;
-  stats.masked += masked;
-  stats.cropped += cropped;
+  addCounts(counts, kept, stats);
   return cropBlockScalar(k, x + i, y + i, z + i, drop != nullptr ? drop + i : nullptr, n - i,
                          first_index + static_cast<std::uint32_t>(i), buf, kept, stats);
 }
