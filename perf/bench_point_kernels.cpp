@@ -68,19 +68,15 @@ PointsSoA croppedCloud(std::size_t n) {
 // 2 AVX-512), skipping levels this CPU lacks, and restores the cap afterwards.
 class SimdCap {
  public:
-  explicit SimdCap(benchmark::State& state, int arg_index)
-      : level_(static_cast<dangermap::kernels::SimdLevel>(state.range(arg_index))),
-        previous_(dangermap::kernels::capSimdLevel(level_)) {
-    if (dangermap::kernels::simdLevel() != level_) state.SkipWithError("not on this CPU");
-    state.SetLabel(dangermap::kernels::toString(level_));
+  SimdCap(benchmark::State& state, int arg_index)
+      : cap_(static_cast<dangermap::kernels::SimdLevel>(state.range(arg_index))) {
+    const auto level = static_cast<dangermap::kernels::SimdLevel>(state.range(arg_index));
+    if (dangermap::kernels::simdLevel() != level) state.SkipWithError("not on this CPU");
+    state.SetLabel(dangermap::kernels::toString(level));
   }
-  ~SimdCap() { dangermap::kernels::capSimdLevel(previous_); }
-  SimdCap(const SimdCap&) = delete;
-  SimdCap& operator=(const SimdCap&) = delete;
 
  private:
-  dangermap::kernels::SimdLevel level_;
-  dangermap::kernels::SimdLevel previous_;
+  dangermap::kernels::ScopedSimdCap cap_;
 };
 
 void BM_TransformCrop(benchmark::State& state) {

@@ -1119,18 +1119,17 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         // A ray that ends before the box's nearest depth cannot cross it: whole tiles
         // are skipped on their deepest ray, then pixels on their own depth.
         // Whether the ray of pixel p crosses the box (and does not end in it).
-        auto crosses = [&](std::size_t p) {
-          if (!(s.px_depth[p] >= zcut)) return false;
-          const std::uint32_t ray = s.px_index[p];
-          const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-          return segmentCrossesBox(origin, e, lo, hi) &&
-                 !(kernels::pointToKey(e.cast<double>(), inv_res) == k);
-        };
         // Whether the ray of pixel p ends outside the box (for a ray known to cross it).
         auto endsOutside = [&](std::size_t p) {
           const std::uint32_t ray = s.px_index[p];
           const Eigen::Vector3d e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
           return !(kernels::pointToKey(e, inv_res) == k);
+        };
+        auto crosses = [&](std::size_t p) {
+          if (!(s.px_depth[p] >= zcut)) return false;
+          const std::uint32_t ray = s.px_index[p];
+          const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+          return segmentCrossesBox(origin, e, lo, hi) && endsOutside(p);
         };
         // The pixel that crossed this voxel on the camera's last frame (a still camera sees
         // a free voxel through the same pixels frame after frame), then the pixel of the
@@ -1141,6 +1140,22 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           if (hint_slot != nullptr) {
             __atomic_store_n(hint_slot, static_cast<std::uint32_t>(p), __ATOMIC_RELAXED);
           }
+        };
+        // The first lane of `hit` (the crossing rays of the 4×4 tile at (tu0, tv0), from
+        // tileRaysCrossingBox) whose ray ends outside the box, in row-major order, remembered:
+        // the pixel the scalar scans would take.
+        auto firstEndingOutside = [&](std::uint32_t hit, int tu0, int tv0) {
+          while (hit != 0) {
+            const int lane = __builtin_ctz(hit);
+            hit &= hit - 1;
+            const std::size_t p = static_cast<std::size_t>(tv0 + (lane >> 2)) * W +
+                                  static_cast<std::size_t>(tu0 + (lane & 3));
+            if (endsOutside(p)) {
+              remember(p);
+              return true;
+            }
+          }
+          return false;
         };
         if (hint_slot != nullptr) {
           const std::uint32_t h = __atomic_load_n(hint_slot, __ATOMIC_RELAXED);
@@ -1154,18 +1169,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               // The 8 neighbours as lanes of the 4×4 tile from (hu − 1, hv − 1): rows and
               // columns 0–2 without the centre (lane 5), in the loop's order below.
               constexpr std::uint32_t kNeighbourLanes = 0x0757u;
-              std::uint32_t hit = kernels::tileRaysCrossingBox(
+              const std::uint32_t hit = kernels::tileRaysCrossingBox(
                   image_rays, hu - 1, hv - 1, kNeighbourLanes, zcut, origin, lo, hi);
-              while (hit != 0) {
-                const int lane = __builtin_ctz(hit);
-                hit &= hit - 1;
-                const std::size_t p = static_cast<std::size_t>(hv - 1 + (lane >> 2)) * W +
-                                      static_cast<std::size_t>(hu - 1 + (lane & 3));
-                if (endsOutside(p)) {
-                  remember(p);
-                  return true;
-                }
-              }
+              if (firstEndingOutside(hit, hu - 1, hv - 1)) return true;
             } else {
               for (int dv = -1; dv <= 1; ++dv) {
                 for (int du = -1; du <= 1; ++du) {
@@ -1227,19 +1233,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
             const std::uint32_t row_bits = ((2u << (ub - ua)) - 1u) << (ua - ut);
             std::uint32_t lanes = 0;
             for (int v = va; v <= vb; ++v) lanes |= row_bits << (4 * (v - vt));
-            std::uint32_t hit =
-                kernels::tileRaysCrossingBox(image_rays, ut, vt, lanes, zcut, origin, lo, hi);
-            while (hit != 0) {
-              const int lane = __builtin_ctz(hit);
-              hit &= hit - 1;
-              const std::size_t p = static_cast<std::size_t>(vt + (lane >> 2)) * W +
-                                    static_cast<std::size_t>(ut + (lane & 3));
-              if (endsOutside(p)) {
-                remember(p);
-                return true;
-              }
-            }
-            return false;
+            return firstEndingOutside(
+                kernels::tileRaysCrossingBox(image_rays, ut, vt, lanes, zcut, origin, lo, hi), ut,
+                vt);
           }
           for (int v = va; v <= vb; ++v) {
             for (int uu = ua; uu <= ub; ++uu) {

@@ -18,15 +18,6 @@ inline std::vector<kernels::SimdLevel> simdLevelsOnThisCpu() {
 }
 
 /// Caps the kernels' SIMD level for its lifetime.
-class ScopedSimdCap {
- public:
-  explicit ScopedSimdCap(kernels::SimdLevel level) : previous_(kernels::capSimdLevel(level)) {}
-  ~ScopedSimdCap() { kernels::capSimdLevel(previous_); }
-  ScopedSimdCap(const ScopedSimdCap&) = delete;
-  ScopedSimdCap& operator=(const ScopedSimdCap&) = delete;
-
- private:
-  kernels::SimdLevel previous_;
-};
+using kernels::ScopedSimdCap;
 
 }  // namespace dangermap::test

@@ -28,4 +28,16 @@ SimdLevel capSimdLevel(SimdLevel max) noexcept;
 /// "portable", "avx2" or "avx512".
 const char* toString(SimdLevel level) noexcept;
 
+/// Caps the level (capSimdLevel) for its lifetime and restores the previous cap after.
+class ScopedSimdCap {
+ public:
+  explicit ScopedSimdCap(SimdLevel level) noexcept : previous_(capSimdLevel(level)) {}
+  ~ScopedSimdCap() { capSimdLevel(previous_); }
+  ScopedSimdCap(const ScopedSimdCap&) = delete;
+  ScopedSimdCap& operator=(const ScopedSimdCap&) = delete;
+
+ private:
+  SimdLevel previous_;
+};
+
 }  // namespace dangermap::kernels
