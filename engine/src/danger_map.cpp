@@ -4,6 +4,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <array>
 #include <climits>
 #include <cmath>
 
@@ -111,116 +112,36 @@ void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
 
 namespace {
 
-// The task that owns block b when an update is split over `tasks` tasks: a mix of the block
-// coordinates, so that neighbouring blocks spread over the tasks.
-inline std::size_t blockOwner(const BlockKey& b, std::size_t tasks) noexcept {
-  const std::uint32_t h = static_cast<std::uint32_t>(b.x) * 0x9E3779B1u ^
-                          static_cast<std::uint32_t>(b.y) * 0x85EBCA77u ^
-                          static_cast<std::uint32_t>(b.z) * 0xC2B2AE3Du;
-  return static_cast<std::size_t>((h >> 16) % tasks);
+// Which of kApplyOwners owners a block goes to when an update is split: by the sum of its
+// y and z block indices. A block's whole x-row of blocks has one owner, so two owners never
+// write the same cache line of the workspace's per-cell flags (rows of x); floors, table
+// tops and walls still spread over all owners.
+constexpr std::uint32_t kApplyOwners = 8;
+inline std::uint32_t blockOwner(const BlockKey& b) noexcept {
+  return (static_cast<std::uint32_t>(b.y) + static_cast<std::uint32_t>(b.z)) & (kApplyOwners - 1);
 }
+// Keys per chunk when sorting an update's keys by owner.
+constexpr std::size_t kApplyChunkKeys = 2048;
+
+// One owner's share of a split update, on its own cache lines.
+struct alignas(64) ApplyTask {
+  std::vector<std::uint32_t> missing;  // occupied keys (by index) whose block does not exist
+  std::vector<float> cost, dt;         // observed-free voxels to decay, batched
+  std::vector<VoxelBlock*> block;
+  std::vector<int> index;
+  std::size_t removed = 0;
+};
 
 }  // namespace
 
 ApplyStats DangerMap::apply(const FrameUpdate& u) {
   // With several threads in the calling arena and no change tracking, the update is split by
-  // block (below); otherwise it runs here. Both give the same map: every block sees
-  // the same operations in the same order.
+  // block (applySplit); otherwise it runs here. Both give the same map: every block sees
+  // the same operations in the same order, and blocks are created in the same order.
   const int threads = tbb::this_task_arena::max_concurrency();
   if (threads > 1 && !track_changes_ &&
       u.occupied.size() + u.observed_free.size() >= kParallelApplyKeys) {
-    // More tasks than threads, so that a thread the system holds back does not hold up the
-    // others (they take its tasks).
-    const auto tasks = static_cast<std::size_t>(threads) * 4;
-    ApplyStats stats;
-    const int cam = u.camera_id;
-    const auto bit = static_cast<std::uint16_t>(1u << cam);
-    // Every key's block, looked up (and created or copied on write) here, in the order
-    // apply() does it: the tasks below neither probe nor change the hash table or the block
-    // list, they only change the voxels of the blocks they own.
-    // Each key goes to the task that owns its block (by index, in list order).
-    using Owned = std::vector<std::vector<std::uint32_t>>;
-    auto resolve = [&](const std::vector<VoxelKey>& keys, bool create,
-                       std::vector<VoxelBlock*>& out, Owned& owned) {
-      out.resize(keys.size());
-      owned.assign(tasks, {});
-      BlockKey last{INT32_MIN, INT32_MIN, INT32_MIN};
-      VoxelBlock* b = nullptr;
-      std::size_t owner = 0;
-      for (std::size_t j = 0; j < keys.size(); ++j) {
-        const BlockKey bk = blockOf(keys[j]);
-        if (!(bk == last) || (create && b == nullptr)) {
-          last = bk;
-          b = create ? &grid_.mutableBlock(bk) : grid_.mutableBlockIfExists(bk);
-          owner = blockOwner(bk, tasks);
-        }
-        out[j] = b;
-        if (b != nullptr) owned[owner].push_back(static_cast<std::uint32_t>(j));
-      }
-    };
-    std::vector<VoxelBlock*> previous_blocks, occupied_blocks, free_blocks;
-    Owned previous_owned, occupied_owned, free_owned;
-    resolve(camera_occupied_[cam], false, previous_blocks, previous_owned);
-    resolve(u.occupied, true, occupied_blocks, occupied_owned);
-    resolve(u.observed_free, false, free_blocks, free_owned);
-    struct TaskResult {
-      std::vector<float> cost, dt;
-      std::vector<VoxelBlock*> block;
-      std::vector<int> index;
-      std::size_t decayed = 0, removed = 0;
-    };
-    std::vector<TaskResult> results(tasks);
-    tbb::parallel_for(std::size_t{0}, tasks, [&](std::size_t t) {
-      for (const std::uint32_t j : previous_owned[t]) {
-        VoxelBlock* b = previous_blocks[j];
-        const VoxelKey& k = camera_occupied_[cam][j];
-        const int i = voxelIndexInBlock(k);
-        if (b->occupied_cameras[i] & bit) {
-          b->occupied_cameras[i] &= ~bit;
-          if (b->occupied_cameras[i] == 0) --b->occupied_count;
-        }
-      }
-      for (const std::uint32_t j : occupied_owned[t]) {
-        VoxelBlock* b = occupied_blocks[j];
-        const VoxelKey& k = u.occupied[j];
-        const int i = voxelIndexInBlock(k);
-        setCostInBlock(*b, i, k, config_.occupied_cost, u.stamp_s);
-        if (b->occupied_cameras[i] == 0) ++b->occupied_count;
-        b->occupied_cameras[i] |= bit;
-      }
-      TaskResult& r = results[t];
-      for (const std::uint32_t j : free_owned[t]) {
-        VoxelBlock* b = free_blocks[j];
-        const VoxelKey& k = u.observed_free[j];
-        const int i = voxelIndexInBlock(k);
-        if (!b->isCosted(i)) continue;
-        const double dt = u.stamp_s - b->lastUpdate(i);
-        if (!(dt > 0.0)) continue;
-        r.cost.push_back(b->cost[i]);
-        r.dt.push_back(static_cast<float>(std::min(dt, config_.hold_gap_s)));
-        r.block.push_back(b);
-        r.index.push_back(i);
-      }
-      kernels::decayCosts(r.cost.data(), r.dt.data(), r.cost.size(), config_.alpha,
-                          config_.cost_floor);
-      for (std::size_t j = 0; j < r.cost.size(); ++j) {
-        VoxelBlock& b = *r.block[j];
-        const int i = r.index[j];
-        setCostInBlock(b, i, voxelKeyOf(b.key, i), r.cost[j], u.stamp_s);
-        if (r.cost[j] == 0.0f) ++r.removed;
-      }
-      r.decayed = r.cost.size();
-    });
-    std::size_t m = 0;
-    for (const auto& r : results) {
-      m += r.decayed;
-      stats.removed += r.removed;
-    }
-    stats.reset = u.occupied.size();
-    stats.decayed = m;
-    camera_occupied_[cam] = u.occupied;
-    finishApply(u, stats);
-    return stats;
+    return applySplit(u);
   }
   ApplyStats stats;
   const int cam = u.camera_id;
@@ -299,6 +220,121 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     if (scratch_cost_[j] == 0.0f) ++stats.removed;
   }
   stats.decayed = m;
+  finishApply(u, stats);
+  return stats;
+}
+
+ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
+  const int cam = u.camera_id;
+  const auto bit = static_cast<std::uint16_t>(1u << cam);
+  const std::vector<VoxelKey>& previous = camera_occupied_[cam];
+  // 1. The keys of each owner, by index, in chunks of each key list over the threads: chunk
+  //    c's keys of owner o go to split_lists_[c * kApplyOwners + o], in list order.
+  const std::array<const std::vector<VoxelKey>*, 3> lists{&previous, &u.occupied, &u.observed_free};
+  std::array<std::size_t, 4> first_chunk{0, 0, 0, 0};
+  for (std::size_t l = 0; l < 3; ++l) {
+    first_chunk[l + 1] =
+        first_chunk[l] + (lists[l]->size() + kApplyChunkKeys - 1) / kApplyChunkKeys;
+  }
+  const std::size_t chunks = first_chunk[3];
+  if (split_lists_.size() < chunks * kApplyOwners) split_lists_.resize(chunks * kApplyOwners);
+  tbb::parallel_for(std::size_t{0}, chunks, [&](std::size_t c) {
+    std::size_t l = 0;
+    while (c >= first_chunk[l + 1]) ++l;
+    const std::vector<VoxelKey>& keys = *lists[l];
+    const std::size_t begin = (c - first_chunk[l]) * kApplyChunkKeys;
+    const std::size_t end = std::min(keys.size(), begin + kApplyChunkKeys);
+    std::vector<std::uint32_t>* out = split_lists_.data() + c * kApplyOwners;
+    for (std::uint32_t o = 0; o < kApplyOwners; ++o) out[o].clear();
+    for (std::size_t j = begin; j < end; ++j) {
+      out[blockOwner(blockOf(keys[j]))].push_back(static_cast<std::uint32_t>(j));
+    }
+  });
+  // 2. Each owner updates its blocks, taking its keys list by list and chunk by chunk, so
+  //    that every block sees the operations of apply() in the same order. An owner may copy
+  //    its blocks on write (mutableBlockIfExists, see VoxelGrid) but not create any: the
+  //    occupied keys of blocks that do not exist yet are left to step 3. The threads take
+  //    owners as they come, so a thread the system holds back delays only its own few.
+  std::array<ApplyTask, kApplyOwners> work;
+  tbb::parallel_for(std::uint32_t{0}, kApplyOwners, [&](std::uint32_t o) {
+    ApplyTask& w = work[o];
+    BlockKey cached_key{INT32_MIN, INT32_MIN, INT32_MIN};
+    VoxelBlock* cached = nullptr;
+    auto existingBlock = [&](const VoxelKey& k) {
+      const BlockKey bk = blockOf(k);
+      if (!(bk == cached_key)) {
+        cached_key = bk;
+        cached = grid_.mutableBlockIfExists(bk);
+      }
+      return cached;
+    };
+    auto forOwnKeys = [&](std::size_t l, auto&& f) {
+      for (std::size_t c = first_chunk[l]; c < first_chunk[l + 1]; ++c) {
+        for (const std::uint32_t j : split_lists_[c * kApplyOwners + o]) f(j, (*lists[l])[j]);
+      }
+    };
+    forOwnKeys(0, [&](std::uint32_t, const VoxelKey& k) {
+      if (VoxelBlock* b = existingBlock(k)) {
+        const int i = voxelIndexInBlock(k);
+        if (b->occupied_cameras[i] & bit) {
+          b->occupied_cameras[i] &= ~bit;
+          if (b->occupied_cameras[i] == 0) --b->occupied_count;
+        }
+      }
+    });
+    forOwnKeys(1, [&](std::uint32_t j, const VoxelKey& k) {
+      VoxelBlock* b = existingBlock(k);
+      if (b == nullptr) {
+        w.missing.push_back(j);
+        return;
+      }
+      const int i = voxelIndexInBlock(k);
+      setCostInBlock(*b, i, k, config_.occupied_cost, u.stamp_s);
+      if (b->occupied_cameras[i] == 0) ++b->occupied_count;
+      b->occupied_cameras[i] |= bit;
+    });
+    // A block created by this frame holds only this frame's occupied voxels, which are not
+    // observed free: skipping observed-free keys of missing blocks is what apply() does.
+    forOwnKeys(2, [&](std::uint32_t, const VoxelKey& k) {
+      VoxelBlock* b = existingBlock(k);
+      if (b == nullptr) return;
+      const int i = voxelIndexInBlock(k);
+      if (!b->isCosted(i)) return;
+      const double dt = u.stamp_s - b->lastUpdate(i);
+      if (!(dt > 0.0)) return;
+      w.cost.push_back(b->cost[i]);
+      w.dt.push_back(static_cast<float>(std::min(dt, config_.hold_gap_s)));
+      w.block.push_back(b);
+      w.index.push_back(i);
+    });
+    kernels::decayCosts(w.cost.data(), w.dt.data(), w.cost.size(), config_.alpha,
+                        config_.cost_floor);
+    for (std::size_t j = 0; j < w.cost.size(); ++j) {
+      VoxelBlock& b = *w.block[j];
+      const int i = w.index[j];
+      setCostInBlock(b, i, voxelKeyOf(b.key, i), w.cost[j], u.stamp_s);
+      if (w.cost[j] == 0.0f) ++w.removed;
+    }
+  });
+  // 3. New blocks, created in the order of their first occupied key, as apply() creates them.
+  ApplyStats stats;
+  std::vector<std::uint32_t> missing;
+  for (const auto& w : work) {
+    missing.insert(missing.end(), w.missing.begin(), w.missing.end());
+    stats.decayed += w.cost.size();
+    stats.removed += w.removed;
+  }
+  std::sort(missing.begin(), missing.end());
+  for (const std::uint32_t j : missing) {
+    const VoxelKey& k = u.occupied[j];
+    VoxelBlock& b = grid_.mutableBlock(blockOf(k));
+    const int i = voxelIndexInBlock(k);
+    setCostInBlock(b, i, k, config_.occupied_cost, u.stamp_s);
+    if (b.occupied_cameras[i] == 0) ++b.occupied_count;
+    b.occupied_cameras[i] |= bit;
+  }
+  stats.reset = u.occupied.size();
+  camera_occupied_[cam] = u.occupied;
   finishApply(u, stats);
   return stats;
 }

@@ -24,27 +24,28 @@ VoxelGrid::VoxelGrid(double resolution_m)
 std::size_t VoxelGrid::slotOf(const BlockKey& b) const noexcept {
   std::size_t s = hashBlock(b) & mask_;
   while (true) {
-    const std::int32_t i = table_[s];
-    if (i < 0 || blocks_[i]->key == b) return s;
+    const Slot& e = table_[s];
+    if (e.index < 0 || e.key == b) return s;
     s = (s + 1) & mask_;
   }
 }
 
 void VoxelGrid::rehash(std::size_t capacity) {
-  table_.assign(capacity, -1);
+  table_.assign(capacity, Slot{});
   mask_ = capacity - 1;
   for (std::size_t i = 0; i < blocks_.size(); ++i) {
-    table_[slotOf(blocks_[i]->key)] = static_cast<std::int32_t>(i);
+    const BlockKey& key = blocks_[i]->key;
+    table_[slotOf(key)] = {key, static_cast<std::int32_t>(i)};
   }
 }
 
 const VoxelBlock* VoxelGrid::findBlock(const BlockKey& b) const noexcept {
-  const std::int32_t i = table_[slotOf(b)];
+  const std::int32_t i = table_[slotOf(b)].index;
   return i < 0 ? nullptr : blocks_[i].get();
 }
 
 VoxelBlock* VoxelGrid::mutableBlockIfExists(const BlockKey& b) {
-  const std::int32_t i = table_[slotOf(b)];
+  const std::int32_t i = table_[slotOf(b)].index;
   if (i < 0) return nullptr;
   auto& ptr = blocks_[i];
   // Copy on write: another grid (a snapshot) still reads this block.
@@ -58,7 +59,7 @@ VoxelBlock& VoxelGrid::mutableBlock(const BlockKey& b) {
   auto block = std::make_shared<VoxelBlock>();
   block->key = b;
   blocks_.push_back(std::move(block));
-  table_[slotOf(b)] = static_cast<std::int32_t>(blocks_.size() - 1);
+  table_[slotOf(b)] = {b, static_cast<std::int32_t>(blocks_.size() - 1)};
   return *blocks_.back();
 }
 
@@ -76,7 +77,7 @@ void VoxelGrid::removeEmptyBlocks() {
 
 std::size_t VoxelGrid::memoryBytes() const noexcept {
   return blocks_.size() * (sizeof(VoxelBlock) + sizeof(std::shared_ptr<VoxelBlock>) + 32) +
-         table_.size() * sizeof(std::int32_t);
+         table_.size() * sizeof(Slot);
 }
 
 }  // namespace dangermap::engine

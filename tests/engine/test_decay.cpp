@@ -159,9 +159,11 @@ TEST(DangerMapDecay, OccupiedNowFollowsEachCamerasLatestFrame) {
 }
 
 // An update of at least kParallelApplyKeys keys is split over the arena's threads by block:
-// the same costs, stamps and occupied-now layer as on one thread, voxel for voxel.
+// the same costs, stamps, occupied-now layer and block order as on one thread, voxel for
+// voxel, also when an update creates blocks next to existing ones and two cameras share
+// voxels.
 TEST(DangerMapDecay, ALargeUpdateSplitOverThreadsGivesTheSameMap) {
-  std::vector<VoxelKey> slab, half;
+  std::vector<VoxelKey> slab, half, grown;
   for (int x = 0; x < 64; ++x) {
     for (int y = 0; y < 64; ++y) {
       for (int z = 0; z < 20; ++z) {
@@ -170,8 +172,16 @@ TEST(DangerMapDecay, ALargeUpdateSplitOverThreadsGivesTheSameMap) {
       }
     }
   }
+  // Half of the slab plus voxels above it, in blocks that do not exist yet, interleaved in
+  // ascending (z, y, x) order as the integrator produces them.
+  for (int z = 0; z < 30; ++z) {
+    for (int y = 0; y < 64; y += 3) {
+      for (int x = 0; x < 64; x += 2) grown.push_back({x - 32, y - 32, z});
+    }
+  }
   ASSERT_GE(slab.size(), DangerMap::kParallelApplyKeys);
-  using Voxel = std::tuple<int, int, int, float, double, bool>;
+  ASSERT_GE(grown.size(), DangerMap::kParallelApplyKeys);
+  using Voxel = std::tuple<int, int, int, float, double, bool, bool>;
   auto run = [&](int threads) {
     DangerMap map(MapConfig{});
     map.setWorkspace({-2.0, -2.0, -0.5}, {2.0, 2.0, 1.5});
@@ -179,23 +189,29 @@ TEST(DangerMapDecay, ALargeUpdateSplitOverThreadsGivesTheSameMap) {
     tbb::task_arena arena(threads);
     arena.execute([&] {
       stats.push_back(map.apply(update(0.0, slab, {})));
-      stats.push_back(map.apply(update(0.5, half, slab)));  // half stays occupied, half decays
-      stats.push_back(map.apply(update(1.0, {}, slab)));    // all seen free
+      stats.push_back(map.apply(update(0.5, half, slab)));      // half stays occupied, half decays
+      stats.push_back(map.apply(update(0.6, grown, half, 1)));  // camera 1 adds blocks
+      stats.push_back(map.apply(update(1.0, {}, slab)));        // all seen free by camera 0
     });
     std::vector<Voxel> m;
     map.forEachCosted([&](const VoxelKey& k, float cost) {
-      m.emplace_back(k.x, k.y, k.z, cost, map.lastUpdate(k), map.isOccupiedNow(k));
+      m.emplace_back(k.x, k.y, k.z, cost, map.lastUpdate(k), map.isOccupiedNow(k),
+                     map.isOccupiedNow(k, 0.1));
     });
     std::vector<std::size_t> counts;
-    for (const auto& st : stats) counts.insert(counts.end(), {st.reset, st.decayed, st.removed});
+    for (const auto& st : stats) {
+      counts.insert(counts.end(), {st.reset, st.decayed, st.removed, st.held});
+    }
     return std::make_pair(m, counts);
   };
   const auto one = run(1);
-  const auto two = run(2);
-  ASSERT_EQ(one.first.size(), slab.size());
-  EXPECT_EQ(one.first, two.first);
-  EXPECT_EQ(one.second, two.second);
-  EXPECT_EQ(one.second[4], slab.size() - half.size());  // the second update decayed the rest
+  ASSERT_EQ(one.second[0], slab.size());
+  EXPECT_EQ(one.second[5], slab.size() - half.size());  // the second update decayed the rest
+  for (int threads : {2, 4}) {
+    const auto split = run(threads);
+    EXPECT_EQ(one.first, split.first) << threads << " threads";
+    EXPECT_EQ(one.second, split.second) << threads << " threads";
+  }
 }
 
 TEST(DangerMapDecay, SetCostValidates) {

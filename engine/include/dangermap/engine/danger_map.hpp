@@ -104,11 +104,9 @@ class DangerMap : public MapReader {
   ApplyStats apply(const FrameUpdate& update);
 
   /// Updates with at least this many occupied and observed-free keys together are split
-  /// over the calling arena's threads by block (the same map as one thread). Below it the
-  /// update runs on the calling thread: on the 2-core machine a Kinect V2 frame's update
-  /// (about 10,000 keys, 0.13 ms) took 3.3× longer split over two threads, because the blocks
-  /// it copies on write and then changes cross between the cores' caches.
-  static constexpr std::size_t kParallelApplyKeys = std::size_t{1} << 16;
+  /// over the calling arena's threads by block (the same map as one thread, see applySplit);
+  /// smaller ones run on the calling thread.
+  static constexpr std::size_t kParallelApplyKeys = 4096;
 
   /// Sets a voxel's cost directly (tests, tools, loading a saved map); 0 removes it.
   void setCost(const VoxelKey& k, float cost, double stamp_s);
@@ -130,6 +128,10 @@ class DangerMap : public MapReader {
   // apply()'s last steps, after the frame's own voxels: unobserved decay (when configured),
   // the stamps, the held count, and dropping blocks left empty.
   void finishApply(const FrameUpdate& u, ApplyStats& stats);
+  // apply() over the calling arena's threads: the blocks are dealt to a few owners (by block
+  // row), each owner updates its own; blocks the frame creates are created and set
+  // afterwards, on the calling thread.
+  ApplyStats applySplit(const FrameUpdate& u);
   void noteChanged(const VoxelKey& k);
 
   WorkspaceIndex workspace_;
@@ -141,6 +143,7 @@ class DangerMap : public MapReader {
   std::vector<float> scratch_dt_;
   std::vector<VoxelBlock*> scratch_block_;
   std::vector<int> scratch_index_;
+  std::vector<std::vector<std::uint32_t>> split_lists_;  // applySplit: key indices by owner
   std::uint64_t sequence_ = 0;
   mutable std::mutex snapshot_mutex_;
   std::shared_ptr<const Snapshot> latest_;

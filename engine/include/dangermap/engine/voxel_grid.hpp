@@ -81,7 +81,10 @@ struct VoxelBlock {
 
 /// Hashed grid of VoxelBlocks. Copying a grid is shallow (blocks are shared); mutation
 /// through `mutableBlock` copies a block first when another grid still shares it. Not
-/// thread-safe for writers; a grid that is never mutated may be read from any thread.
+/// thread-safe for writers, with one exception: `mutableBlockIfExists` may be called from
+/// several threads at once for distinct blocks while no block is created or removed (the
+/// hash table holds the block keys, so a lookup never reads another block). A grid that is
+/// never mutated may be read from any thread.
 class VoxelGrid {
  public:
   /// An empty grid at `resolution_m` (> 0).
@@ -123,7 +126,11 @@ class VoxelGrid {
   double resolution_;
   double inv_resolution_;
   std::vector<std::shared_ptr<VoxelBlock>> blocks_;
-  std::vector<std::int32_t> table_;  // open addressing: index into blocks_, -1 empty
+  struct Slot {
+    BlockKey key{0, 0, 0};
+    std::int32_t index = -1;  // into blocks_; -1 empty
+  };
+  std::vector<Slot> table_;  // open addressing, linear probing
   std::size_t mask_ = 0;
 };
 
