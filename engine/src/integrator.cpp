@@ -952,125 +952,124 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const std::size_t npx = static_cast<std::size_t>(f.camera.width) * f.camera.height;
       // One ray per valid pixel: to its point; cut at max_range; a pixel outside the crop
       // only when cropped points clear space. Pixels index into s.all; depth -1 = no ray.
-      // Each chunk first fills its own stretch of pixels with -1 (from its first point's pixel
-      // to the next chunk's), so that the whole image is written once, on the threads.
+      // Then the deepest ray end per 4×4 tile of pixels, and per 16×16 pixels (4×4 tiles, a
+      // coarse tile), so that a box whose rays all end before it is rejected with a few tests
+      // however large its footprint. All in bands of 16 pixel rows over the threads: a band
+      // fills its pixels with -1, writes its points' depths (s.all is in pixel order, so the
+      // band's points are one stretch of it) and takes its tiles' and its coarse row's
+      // maxima while its pixels are still in the core's cache.
+      constexpr int kTileShift = 2;
+      constexpr int kCoarseShift = 2;  // log2 of tiles per coarse tile edge
+      constexpr int kBandRows = 1 << (kTileShift + kCoarseShift);
+      const int W = f.camera.width, H = f.camera.height;
+      const int tiles_w = (W + (1 << kTileShift) - 1) >> kTileShift;
+      const int tiles_h = (H + (1 << kTileShift) - 1) >> kTileShift;
+      const int coarse_w = (tiles_w + (1 << kCoarseShift) - 1) >> kCoarseShift;
+      const int coarse_h = (tiles_h + (1 << kCoarseShift) - 1) >> kCoarseShift;
       s.px_depth.resize(npx);
       s.px_index.resize(npx);
-      if (s.all.empty()) std::fill(s.px_depth.begin(), s.px_depth.end(), -1.0f);
-      auto clearPixels = [&](std::size_t begin, std::size_t end) {
-        const std::size_t p0 = begin == 0 ? 0 : s.all_pixel[begin];
-        const std::size_t p1 = end == s.all.size() ? npx : s.all_pixel[end];
-        std::fill(s.px_depth.begin() + p0, s.px_depth.begin() + p1, -1.0f);
-      };
+      s.tile_depth.resize(static_cast<std::size_t>(tiles_w) * tiles_h);
+      s.coarse_depth.resize(static_cast<std::size_t>(coarse_w) * coarse_h);
       // The fused pass already knows which points the crop dropped (kNoCell).
       const bool have_cells = fused && s.slot_of_point.size() == s.all.size();
       const bool crop_sphere = pre.crop.radius_m > 0.0f;
       const float r2 = pre.crop.radius_m * pre.crop.radius_m;
       const float* cam_z = f.points.z.data();
-      // Points map to distinct pixels, so chunks write disjoint entries.
+      // Points map to distinct pixels, so bands write disjoint entries.
       std::atomic<std::size_t> pixel_rays{0};
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, s.all.size(), 8192),
-                        [&](const tbb::blocked_range<std::size_t>& r) {
-                          clearPixels(r.begin(), r.end());
-                          std::size_t rays_here = 0;
-                          if (max_range < 0.0 && (pre.cropped_points_clear_space || have_cells)) {
-                            // The common case without per-point geometry: the same entries as
-                            // the general loop below, in a loop with no invariant tests.
-                            const std::uint32_t* pixel = s.all_pixel.data();
-                            const std::uint32_t* cell = s.slot_of_point.data();
-                            std::uint32_t* index = s.px_index.data();
-                            float* px_depth = s.px_depth.data();
-                            const bool all_pixels = pre.cropped_points_clear_space;
-                            for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                              if (!all_pixels && cell[i] == kernels::kNoCell) continue;
-                              const std::uint32_t p = pixel[i];
-                              index[p] = static_cast<std::uint32_t>(i);
-                              px_depth[p] = cam_z[p];
-                              ++rays_here;
-                            }
-                            pixel_rays += rays_here;
-                            return;
-                          }
-                          for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                            const std::uint32_t p = s.all_pixel[i];
-                            if (!pre.cropped_points_clear_space) {
-                              bool in;
-                              if (have_cells) {
-                                in = s.slot_of_point[i] != kernels::kNoCell;
-                              } else {
-                                const Eigen::Vector3f e = s.all.point(i);
-                                in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
-                                if (in && pre.crop.use_box) {
-                                  in = (e.array() >= pre.crop.box_min.array()).all() &&
-                                       (e.array() <= pre.crop.box_max.array()).all();
-                                }
-                              }
-                              if (!in) continue;
-                            }
-                            // The camera-frame z of the point is the depth of the ray's end.
-                            float depth = cam_z[p];
-                            if (max_range >= 0.0) {
-                              const Eigen::Vector3f e = s.all.point(i);
-                              const double len = octomapNorm(e - origin);
-                              if (len > max_range) {
-                                const Eigen::Vector3f cut = cutAtRange(origin, e, max_range);
-                                s.all.x[i] = cut.x();
-                                s.all.y[i] = cut.y();
-                                s.all.z[i] = cut.z();
-                                depth = static_cast<float>(depth * (max_range / len));
-                              }
-                            }
-                            s.px_index[p] = static_cast<std::uint32_t>(i);
-                            s.px_depth[p] = depth;
-                            ++rays_here;
-                          }
-                          pixel_rays += rays_here;
-                        });
-      st.rays = pixel_rays.load();
-      // Deepest ray end per 4×4 tile of pixels.
-      constexpr int kTileShift = 2;
-      const int tiles_w = (f.camera.width + (1 << kTileShift) - 1) >> kTileShift;
-      const int tiles_h = (f.camera.height + (1 << kTileShift) - 1) >> kTileShift;
-      s.tile_depth.assign(static_cast<std::size_t>(tiles_w) * tiles_h, -1.0f);
-      tbb::parallel_for(0, tiles_h, [&](int tv) {
-        // Column maxima over the tile row's pixel rows (element-wise, vectorised), then the
-        // maximum of each run of 8 columns.
-        float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
-        thread_local std::vector<float> col;
-        const int W = f.camera.width;
-        col.assign(static_cast<std::size_t>(tiles_w) << kTileShift, -1.0f);
-        const int v_end = std::min(f.camera.height, (tv + 1) << kTileShift);
-        for (int v = tv << kTileShift; v < v_end; ++v) {
-          const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * W;
-          float* c = col.data();
-          for (int uu = 0; uu < W; ++uu) c[uu] = d[uu] > c[uu] ? d[uu] : c[uu];
+      auto fillPixels = [&](std::size_t begin, std::size_t end) {
+        std::size_t rays_here = 0;
+        if (max_range < 0.0 && (pre.cropped_points_clear_space || have_cells)) {
+          // The common case without per-point geometry: the same entries as the general
+          // loop below, in a loop with no invariant tests.
+          const std::uint32_t* pixel = s.all_pixel.data();
+          const std::uint32_t* cell = s.slot_of_point.data();
+          std::uint32_t* index = s.px_index.data();
+          float* px_depth = s.px_depth.data();
+          const bool all_pixels = pre.cropped_points_clear_space;
+          for (std::size_t i = begin; i != end; ++i) {
+            if (!all_pixels && cell[i] == kernels::kNoCell) continue;
+            const std::uint32_t p = pixel[i];
+            index[p] = static_cast<std::uint32_t>(i);
+            px_depth[p] = cam_z[p];
+            ++rays_here;
+          }
+          return rays_here;
         }
-        for (int tu = 0; tu < tiles_w; ++tu) {
-          const float* c = col.data() + (static_cast<std::size_t>(tu) << kTileShift);
-          float m = c[0];
-          for (int k = 1; k < (1 << kTileShift); ++k) m = c[k] > m ? c[k] : m;
-          row[tu] = m;
+        for (std::size_t i = begin; i != end; ++i) {
+          const std::uint32_t p = s.all_pixel[i];
+          if (!pre.cropped_points_clear_space) {
+            bool in;
+            if (have_cells) {
+              in = s.slot_of_point[i] != kernels::kNoCell;
+            } else {
+              const Eigen::Vector3f e = s.all.point(i);
+              in = !crop_sphere || (e - pre.crop.center_base).squaredNorm() <= r2;
+              if (in && pre.crop.use_box) {
+                in = (e.array() >= pre.crop.box_min.array()).all() &&
+                     (e.array() <= pre.crop.box_max.array()).all();
+              }
+            }
+            if (!in) continue;
+          }
+          // The camera-frame z of the point is the depth of the ray's end.
+          float depth = cam_z[p];
+          if (max_range >= 0.0) {
+            const Eigen::Vector3f e = s.all.point(i);
+            const double len = octomapNorm(e - origin);
+            if (len > max_range) {
+              const Eigen::Vector3f cut = cutAtRange(origin, e, max_range);
+              s.all.x[i] = cut.x();
+              s.all.y[i] = cut.y();
+              s.all.z[i] = cut.z();
+              depth = static_cast<float>(depth * (max_range / len));
+            }
+          }
+          s.px_index[p] = static_cast<std::uint32_t>(i);
+          s.px_depth[p] = depth;
+          ++rays_here;
+        }
+        return rays_here;
+      };
+      tbb::parallel_for(0, coarse_h, [&](int band) {
+        const int v0 = band * kBandRows, v1 = std::min(H, v0 + kBandRows);
+        const std::size_t p0 = static_cast<std::size_t>(v0) * W;
+        const std::size_t p1 = static_cast<std::size_t>(v1) * W;
+        std::fill(s.px_depth.begin() + p0, s.px_depth.begin() + p1, -1.0f);
+        const auto first = std::lower_bound(s.all_pixel.begin(), s.all_pixel.end(), p0);
+        const auto last = std::lower_bound(first, s.all_pixel.end(), p1);
+        pixel_rays += fillPixels(static_cast<std::size_t>(first - s.all_pixel.begin()),
+                                 static_cast<std::size_t>(last - s.all_pixel.begin()));
+        // Column maxima over each tile row's pixel rows (element-wise, vectorised), then the
+        // maximum of each run of 4 columns; the coarse row is the maximum of its tile rows.
+        thread_local std::vector<float> col;
+        col.resize(static_cast<std::size_t>(tiles_w) << kTileShift);
+        float* coarse = s.coarse_depth.data() + static_cast<std::size_t>(band) * coarse_w;
+        std::fill(coarse, coarse + coarse_w, -1.0f);
+        const int tv_end = std::min(tiles_h, (band + 1) << kCoarseShift);
+        for (int tv = band << kCoarseShift; tv < tv_end; ++tv) {
+          float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
+          std::fill(col.begin(), col.end(), -1.0f);
+          const int v_end = std::min(H, (tv + 1) << kTileShift);
+          for (int v = tv << kTileShift; v < v_end; ++v) {
+            const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * W;
+            float* c = col.data();
+            for (int uu = 0; uu < W; ++uu) c[uu] = d[uu] > c[uu] ? d[uu] : c[uu];
+          }
+          for (int tu = 0; tu < tiles_w; ++tu) {
+            const float* c = col.data() + (static_cast<std::size_t>(tu) << kTileShift);
+            float m = c[0];
+            for (int k = 1; k < (1 << kTileShift); ++k) m = c[k] > m ? c[k] : m;
+            row[tu] = m;
+            float& cm = coarse[tu >> kCoarseShift];
+            cm = m > cm ? m : cm;
+          }
         }
       });
-      // And per 16×16 pixels (4×4 tiles), so that a box whose rays all end before it is
-      // rejected with a few tests however large its footprint.
-      constexpr int kCoarseShift = 2;  // log2 of tiles per coarse tile edge
-      const int coarse_w = (tiles_w + (1 << kCoarseShift) - 1) >> kCoarseShift;
-      const int coarse_h = (tiles_h + (1 << kCoarseShift) - 1) >> kCoarseShift;
-      s.coarse_depth.assign(static_cast<std::size_t>(coarse_w) * coarse_h, -1.0f);
-      for (int tv = 0; tv < tiles_h; ++tv) {
-        const float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
-        float* coarse =
-            s.coarse_depth.data() + static_cast<std::size_t>(tv >> kCoarseShift) * coarse_w;
-        for (int tu = 0; tu < tiles_w; ++tu) {
-          float& c = coarse[tu >> kCoarseShift];
-          c = row[tu] > c ? row[tu] : c;
-        }
-      }
+      st.rays = pixel_rays.load();
       const Eigen::Isometry3f T_cam_base = T.inverse();
       const float fx = static_cast<float>(f.camera.fx), fy = static_cast<float>(f.camera.fy);
       const float cx = static_cast<float>(f.camera.cx), cy = static_cast<float>(f.camera.cy);
-      const int W = f.camera.width, H = f.camera.height;
       const float fres = static_cast<float>(res);
       const Eigen::Vector3f edge_x = T_cam_base.linear().col(0) * fres;
       const Eigen::Vector3f edge_y = T_cam_base.linear().col(1) * fres;

@@ -277,6 +277,29 @@ TEST(IntegratorBackends, ProjectiveAndEmbreeEqualDdaOnCostedVoxels) {
   }
 }
 
+// The projective backend's pixel pass runs in bands of 16 rows and takes 4×4 tile and 16×16
+// coarse maxima: an image whose sides are multiples of neither, with and without a maximum
+// range (which cuts rays in the pixel pass), gives the DDA's answer.
+TEST(IntegratorBackends, ProjectiveEqualsDdaOnImagesOfAnySize) {
+  for (const double max_range : {-1.0, 1.6}) {
+    SCOPED_TRACE(max_range);
+    auto cd = plainConfig(RayMode::kExact, FreeSpaceBackend::kDda);
+    auto cp = plainConfig(RayMode::kExact, FreeSpaceBackend::kProjective);
+    cd.max_range_m = cp.max_range_m = max_range;
+    Integrator dda(cd), proj(cp);
+    std::size_t free_total = 0;
+    for (const auto& f : movingObstacleSequence(203, 157)) {
+      const auto a = dda.integrate(f);
+      const auto b = proj.integrate(f);
+      ASSERT_EQ(b.backend, FreeSpaceBackend::kProjective);
+      EXPECT_EQ(a.observed_free, b.observed_free) << "stamp " << f.stamp_s;
+      free_total += a.observed_free;
+    }
+    EXPECT_GT(free_total, 50u);
+    EXPECT_EQ(costs(dda.map()), costs(proj.map()));
+  }
+}
+
 // The projective backend tries first the pixel that crossed a voxel on the camera's last
 // frame. A camera that moves between frames (a wrist camera) makes those hints wrong; the
 // answer must still be the DDA's.
