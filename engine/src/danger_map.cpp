@@ -94,6 +94,14 @@ void DangerMap::setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c,
   noteChanged(k);
 }
 
+void DangerMap::setOccupied(VoxelBlock& b, const VoxelKey& k, std::uint16_t camera_bit,
+                            double stamp_s) {
+  const int i = voxelIndexInBlock(k);
+  setCostInBlock(b, i, k, config_.occupied_cost, stamp_s);
+  if (b.occupied_cameras[i] == 0) ++b.occupied_count;
+  b.occupied_cameras[i] |= camera_bit;
+}
+
 void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
   if (!(c >= 0.0f && c <= 1.0f))
     throw makeError("DangerMap::setCost: cost must be in [0, 1], got ", c);
@@ -181,11 +189,7 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
 
   // Occupied → reset to 0.999 (Eq. 1).
   for (const auto& k : u.occupied) {
-    VoxelBlock& b = block(blockOf(k));
-    const int i = voxelIndexInBlock(k);
-    setCostInBlock(b, i, k, config_.occupied_cost, u.stamp_s);
-    if (b.occupied_cameras[i] == 0) ++b.occupied_count;
-    b.occupied_cameras[i] |= bit;
+    setOccupied(block(blockOf(k)), k, bit, u.stamp_s);
   }
   stats.reset = u.occupied.size();
   camera_occupied_[cam] = u.occupied;
@@ -288,10 +292,7 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
         w.missing.push_back(j);
         return;
       }
-      const int i = voxelIndexInBlock(k);
-      setCostInBlock(*b, i, k, config_.occupied_cost, u.stamp_s);
-      if (b->occupied_cameras[i] == 0) ++b->occupied_count;
-      b->occupied_cameras[i] |= bit;
+      setOccupied(*b, k, bit, u.stamp_s);
     });
     // A block created by this frame holds only this frame's occupied voxels, which are not
     // observed free: skipping observed-free keys of missing blocks is what apply() does.
@@ -327,11 +328,7 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
   std::sort(missing.begin(), missing.end());
   for (const std::uint32_t j : missing) {
     const VoxelKey& k = u.occupied[j];
-    VoxelBlock& b = grid_.mutableBlock(blockOf(k));
-    const int i = voxelIndexInBlock(k);
-    setCostInBlock(b, i, k, config_.occupied_cost, u.stamp_s);
-    if (b.occupied_cameras[i] == 0) ++b.occupied_count;
-    b.occupied_cameras[i] |= bit;
+    setOccupied(grid_.mutableBlock(blockOf(k)), k, bit, u.stamp_s);
   }
   stats.reset = u.occupied.size();
   camera_occupied_[cam] = u.occupied;

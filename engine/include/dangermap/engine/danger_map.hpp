@@ -124,6 +124,9 @@ class DangerMap : public MapReader {
 
  private:
   void setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c, double stamp_s);
+  // Voxel k of block b occupied in the frame of the camera with bit `camera_bit`: its cost reset
+  // to occupied_cost at stamp_s, and the camera's occupied-now bit set.
+  void setOccupied(VoxelBlock& b, const VoxelKey& k, std::uint16_t camera_bit, double stamp_s);
   void decayUnobserved(double stamp_s, ApplyStats& stats);
   // apply()'s last steps, after the frame's own voxels: unobserved decay (when configured),
   // the stamps, the held count, and dropping blocks left empty.
