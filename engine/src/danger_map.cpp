@@ -102,6 +102,49 @@ void DangerMap::setOccupied(VoxelBlock& b, const VoxelKey& k, std::uint16_t came
   b.occupied_cameras[i] |= camera_bit;
 }
 
+void DangerMap::DecayBatch::clear() noexcept {
+  cost.clear();
+  dt.clear();
+  block.clear();
+  index.clear();
+}
+
+void DangerMap::DecayBatch::add(VoxelBlock* b, int i, float dt_s) {
+  cost.push_back(b->cost[i]);
+  dt.push_back(dt_s);
+  block.push_back(b);
+  index.push_back(i);
+}
+
+void DangerMap::addObservedFree(VoxelBlock* b, const VoxelKey& k, double stamp_s,
+                                DecayBatch& batch) const {
+  const int i = voxelIndexInBlock(k);
+  if (!b->isCosted(i)) return;
+  const double dt = stamp_s - b->lastUpdate(i);
+  if (!(dt > 0.0)) return;  // already updated at this stamp (e.g. another camera)
+  batch.add(b, i, static_cast<float>(std::min(dt, config_.hold_gap_s)));
+}
+
+std::size_t DangerMap::applyDecay(DecayBatch& batch, double stamp_s) {
+  kernels::decayCosts(batch.cost.data(), batch.dt.data(), batch.cost.size(), config_.alpha,
+                      config_.cost_floor);
+  std::size_t removed = 0;
+  for (std::size_t j = 0; j < batch.cost.size(); ++j) {
+    VoxelBlock& b = *batch.block[j];
+    const int i = batch.index[j];
+    setCostInBlock(b, i, voxelKeyOf(b.key, i), batch.cost[j], stamp_s);
+    if (batch.cost[j] == 0.0f) ++removed;
+  }
+  return removed;
+}
+
+bool DangerMap::clearOccupied(VoxelBlock& b, int i, std::uint16_t camera_bit) noexcept {
+  if (!(b.occupied_cameras[i] & camera_bit)) return false;
+  b.occupied_cameras[i] &= ~camera_bit;
+  if (b.occupied_cameras[i] == 0) --b.occupied_count;
+  return true;
+}
+
 void DangerMap::setCost(const VoxelKey& k, float c, double stamp_s) {
   if (!(c >= 0.0f && c <= 1.0f))
     throw makeError("DangerMap::setCost: cost must be in [0, 1], got ", c);
@@ -132,13 +175,6 @@ inline std::uint32_t blockOwner(const BlockKey& b) noexcept {
 constexpr std::size_t kApplyChunkKeys = 2048;
 
 // One owner's share of a split update, on its own cache lines.
-struct alignas(64) ApplyTask {
-  std::vector<std::uint32_t> missing;  // occupied keys (by index) whose block does not exist
-  std::vector<float> cost, dt;         // observed-free voxels to decay, batched
-  std::vector<VoxelBlock*> block;
-  std::vector<int> index;
-  std::size_t removed = 0;
-};
 
 }  // namespace
 
@@ -177,14 +213,8 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
 
   // Occupied-now layer: clear this camera's previous frame, then mark the new one.
   for (const auto& k : camera_occupied_[cam]) {
-    if (VoxelBlock* b = existingBlock(blockOf(k))) {
-      const int i = voxelIndexInBlock(k);
-      if (b->occupied_cameras[i] & bit) {
-        b->occupied_cameras[i] &= ~bit;
-        if (b->occupied_cameras[i] == 0) --b->occupied_count;
-        noteChanged(k);
-      }
-    }
+    VoxelBlock* b = existingBlock(blockOf(k));
+    if (b && clearOccupied(*b, voxelIndexInBlock(k), bit)) noteChanged(k);
   }
 
   // Occupied → reset to 0.999 (Eq. 1).
@@ -195,35 +225,12 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   camera_occupied_[cam] = u.occupied;
 
   // Observed free → Eq. 1 with each voxel's own Δt, batched through the vectorised kernel.
-  const std::size_t n = u.observed_free.size();
-  scratch_cost_.resize(n);
-  scratch_dt_.resize(n);
-  scratch_block_.resize(n);
-  scratch_index_.resize(n);
-  std::size_t m = 0;
+  decay_batch_.clear();
   for (const auto& k : u.observed_free) {
-    VoxelBlock* b = existingBlock(blockOf(k));
-    if (!b) continue;
-    const int i = voxelIndexInBlock(k);
-    if (!b->isCosted(i)) continue;
-    const double dt = u.stamp_s - b->lastUpdate(i);
-    if (!(dt > 0.0)) continue;  // already updated at this stamp (e.g. another camera)
-    scratch_cost_[m] = b->cost[i];
-    scratch_dt_[m] = static_cast<float>(std::min(dt, config_.hold_gap_s));
-    scratch_block_[m] = b;
-    scratch_index_[m] = i;
-    ++m;
+    if (VoxelBlock* b = existingBlock(blockOf(k))) addObservedFree(b, k, u.stamp_s, decay_batch_);
   }
-  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), m, config_.alpha,
-                      config_.cost_floor);
-  for (std::size_t j = 0; j < m; ++j) {
-    VoxelBlock& b = *scratch_block_[j];
-    const int i = scratch_index_[j];
-    const VoxelKey k = voxelKeyOf(b.key, i);
-    setCostInBlock(b, i, k, scratch_cost_[j], u.stamp_s);
-    if (scratch_cost_[j] == 0.0f) ++stats.removed;
-  }
-  stats.decayed = m;
+  stats.removed = applyDecay(decay_batch_, u.stamp_s);
+  stats.decayed = decay_batch_.cost.size();
   finishApply(u, stats);
   return stats;
 }
@@ -259,6 +266,12 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
   //    its blocks on write (mutableBlockIfExists, see VoxelGrid) but not create any: the
   //    occupied keys of blocks that do not exist yet are left to step 3. The threads take
   //    owners as they come, so a thread the system holds back delays only its own few.
+  // One owner's share, on its own cache lines.
+  struct alignas(64) ApplyTask {
+    std::vector<std::uint32_t> missing;  // occupied keys (by index) whose block does not exist
+    DecayBatch decay;                    // its observed-free voxels
+    std::size_t removed = 0;
+  };
   std::array<ApplyTask, kApplyOwners> work;
   tbb::parallel_for(std::uint32_t{0}, kApplyOwners, [&](std::uint32_t o) {
     ApplyTask& w = work[o];
@@ -278,13 +291,7 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
       }
     };
     forOwnKeys(0, [&](std::uint32_t, const VoxelKey& k) {
-      if (VoxelBlock* b = existingBlock(k)) {
-        const int i = voxelIndexInBlock(k);
-        if (b->occupied_cameras[i] & bit) {
-          b->occupied_cameras[i] &= ~bit;
-          if (b->occupied_cameras[i] == 0) --b->occupied_count;
-        }
-      }
+      if (VoxelBlock* b = existingBlock(k)) clearOccupied(*b, voxelIndexInBlock(k), bit);
     });
     forOwnKeys(1, [&](std::uint32_t j, const VoxelKey& k) {
       VoxelBlock* b = existingBlock(k);
@@ -297,32 +304,16 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
     // A block created by this frame holds only this frame's occupied voxels, which are not
     // observed free: skipping observed-free keys of missing blocks is what apply() does.
     forOwnKeys(2, [&](std::uint32_t, const VoxelKey& k) {
-      VoxelBlock* b = existingBlock(k);
-      if (b == nullptr) return;
-      const int i = voxelIndexInBlock(k);
-      if (!b->isCosted(i)) return;
-      const double dt = u.stamp_s - b->lastUpdate(i);
-      if (!(dt > 0.0)) return;
-      w.cost.push_back(b->cost[i]);
-      w.dt.push_back(static_cast<float>(std::min(dt, config_.hold_gap_s)));
-      w.block.push_back(b);
-      w.index.push_back(i);
+      if (VoxelBlock* b = existingBlock(k)) addObservedFree(b, k, u.stamp_s, w.decay);
     });
-    kernels::decayCosts(w.cost.data(), w.dt.data(), w.cost.size(), config_.alpha,
-                        config_.cost_floor);
-    for (std::size_t j = 0; j < w.cost.size(); ++j) {
-      VoxelBlock& b = *w.block[j];
-      const int i = w.index[j];
-      setCostInBlock(b, i, voxelKeyOf(b.key, i), w.cost[j], u.stamp_s);
-      if (w.cost[j] == 0.0f) ++w.removed;
-    }
+    w.removed = applyDecay(w.decay, u.stamp_s);
   });
   // 3. New blocks, created in the order of their first occupied key, as apply() creates them.
   ApplyStats stats;
   std::vector<std::uint32_t> missing;
   for (const auto& w : work) {
     missing.insert(missing.end(), w.missing.begin(), w.missing.end());
-    stats.decayed += w.cost.size();
+    stats.decayed += w.decay.cost.size();
     stats.removed += w.removed;
   }
   std::sort(missing.begin(), missing.end());
@@ -350,10 +341,7 @@ void DangerMap::finishApply(const FrameUpdate& u, ApplyStats& stats) {
 
 void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {
   // Every costed voxel not updated at this stamp decays by its time since the last update.
-  scratch_cost_.clear();
-  scratch_dt_.clear();
-  scratch_block_.clear();
-  scratch_index_.clear();
+  decay_batch_.clear();
   std::vector<BlockKey> keys;
   grid_.forEachBlock([&](const VoxelBlock& b) {
     if (b.costed_count > 0) keys.push_back(b.key);
@@ -363,22 +351,11 @@ void DangerMap::decayUnobserved(double stamp_s, ApplyStats& stats) {
     for (int i = 0; i < kBlockVoxels; ++i) {
       if (!b->isCosted(i)) continue;
       const double dt = stamp_s - b->lastUpdate(i);
-      if (!(dt > 0.0)) continue;
-      scratch_cost_.push_back(b->cost[i]);
-      scratch_dt_.push_back(static_cast<float>(dt));
-      scratch_block_.push_back(b);
-      scratch_index_.push_back(i);
+      if (dt > 0.0) decay_batch_.add(b, i, static_cast<float>(dt));
     }
   }
-  kernels::decayCosts(scratch_cost_.data(), scratch_dt_.data(), scratch_cost_.size(), config_.alpha,
-                      config_.cost_floor);
-  for (std::size_t j = 0; j < scratch_cost_.size(); ++j) {
-    VoxelBlock& b = *scratch_block_[j];
-    const int i = scratch_index_[j];
-    setCostInBlock(b, i, voxelKeyOf(b.key, i), scratch_cost_[j], stamp_s);
-    if (scratch_cost_[j] == 0.0f) ++stats.removed;
-  }
-  stats.decayed += scratch_cost_.size();
+  stats.removed += applyDecay(decay_batch_, stamp_s);
+  stats.decayed += decay_batch_.cost.size();
 }
 
 std::shared_ptr<const Snapshot> DangerMap::publish() {

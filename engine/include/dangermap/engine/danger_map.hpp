@@ -123,6 +123,22 @@ class DangerMap : public MapReader {
   void setTrackChanges(bool on) { track_changes_ = on; }
 
  private:
+  // Voxels to decay by Eq. 1 in one pass of the vectorised kernel: their costs and Δt, and
+  // where they live.
+  struct DecayBatch {
+    std::vector<float> cost, dt;
+    std::vector<VoxelBlock*> block;
+    std::vector<int> index;
+    void clear() noexcept;
+    void add(VoxelBlock* b, int i, float dt_s);
+  };
+  // Adds voxel k of block b to `batch` when it is costed and was last updated before
+  // stamp_s (Δt capped at hold_gap_s): what an observed-free voxel gets.
+  void addObservedFree(VoxelBlock* b, const VoxelKey& k, double stamp_s, DecayBatch& batch) const;
+  // Decays the batch and writes the costs back at stamp_s; returns how many reached 0.
+  std::size_t applyDecay(DecayBatch& batch, double stamp_s);
+  // Clears the camera's occupied-now bit of voxel i of block b; true when it was set.
+  static bool clearOccupied(VoxelBlock& b, int i, std::uint16_t camera_bit) noexcept;
   void setCostInBlock(VoxelBlock& b, int i, const VoxelKey& k, float c, double stamp_s);
   // Voxel k of block b occupied in the frame of the camera with bit `camera_bit`: its cost reset
   // to occupied_cost at stamp_s, and the camera's occupied-now bit set.
@@ -142,10 +158,7 @@ class DangerMap : public MapReader {
   std::vector<VoxelKey> changed_;
   std::vector<std::uint8_t> changed_flag_;  // per workspace cell, dedups changed_
   bool track_changes_ = false;
-  std::vector<float> scratch_cost_;
-  std::vector<float> scratch_dt_;
-  std::vector<VoxelBlock*> scratch_block_;
-  std::vector<int> scratch_index_;
+  DecayBatch decay_batch_;
   std::vector<std::vector<std::uint32_t>> split_lists_;  // applySplit: key indices by owner
   std::uint64_t sequence_ = 0;
   mutable std::mutex snapshot_mutex_;
