@@ -8,8 +8,11 @@
 // the floats are identical). Also the real scans that Debian's liboctomap-dev ships.
 
 #include <octomap/OcTree.h>
+#include <pthread.h>
+#include <sched.h>
 #include <tbb/task_arena.h>
 
+#include <atomic>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -192,6 +195,69 @@ std::pair<double, double> streamingBandwidth(std::size_t words) {
   return {gbs[0], gbs[1]};
 }
 
+// The time for a cache line to go from one core to another and back: two threads, pinned to
+// the first two CPUs this process may use, hand a counter back and forth; the median of three
+// runs of 20,000 hand-overs, in ns per round trip (0 with fewer than two CPUs). Work that one
+// thread writes and the other reads pays this latency per line, and so do the stages of one
+// frame split over two threads. On a virtual machine the host may move the two virtual CPUs
+// between cores that share a cache and cores that do not from one second to the next (this
+// machine: about 100 ns, and 240–480 ns).
+double coreRoundTripNs() {
+  cpu_set_t allowed;
+  CPU_ZERO(&allowed);
+  if (sched_getaffinity(0, sizeof(allowed), &allowed) != 0) return 0.0;
+  int cpus[2] = {-1, -1};
+  for (int c = 0, found = 0; c < CPU_SETSIZE && found < 2; ++c) {
+    if (CPU_ISSET(c, &allowed)) cpus[found++] = c;
+  }
+  if (cpus[1] < 0) return 0.0;
+  auto pin = [](int cpu) {
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(cpu, &one);
+    pthread_setaffinity_np(pthread_self(), sizeof(one), &one);
+  };
+  constexpr int kHandOvers = 20000;
+  std::vector<double> runs;
+  for (int run = 0; run < 3; ++run) {
+    alignas(64) std::atomic<int> turn{0};
+    double ns = 0.0;
+    std::thread a([&] {
+      pin(cpus[0]);
+      const auto t0 = Clock::now();
+      for (int i = 0; i < kHandOvers; ++i) {
+        turn.store(2 * i + 1, std::memory_order_release);
+        while (turn.load(std::memory_order_acquire) != 2 * i + 2) {
+        }
+      }
+      ns = perf::msSince(t0) * 1e6 / kHandOvers;
+    });
+    std::thread b([&] {
+      pin(cpus[1]);
+      for (int i = 0; i < kHandOvers; ++i) {
+        while (turn.load(std::memory_order_acquire) != 2 * i + 1) {
+        }
+        turn.store(2 * i + 2, std::memory_order_release);
+      }
+    });
+    a.join();
+    b.join();
+    runs.push_back(ns);
+  }
+  return perf::median(runs);
+}
+
+// Cores whose round trip is below this share a cache (see coreRoundTripNs).
+constexpr double kCoresNearNs = 200.0;
+
+// Where the two CPUs were during a pass, from the round trips just before and after it.
+const char* coresClass(double before_ns, double after_ns) {
+  if (before_ns <= 0.0 || after_ns <= 0.0) return "unknown";
+  if (before_ns < kCoresNearNs && after_ns < kCoresNearNs) return "near";
+  if (before_ns >= kCoresNearNs && after_ns >= kCoresNearNs) return "apart";
+  return "mixed";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -232,7 +298,8 @@ int main(int argc, char** argv) {
   // the median over the rounds, and every round's value is printed.
   const int rounds = tiny ? 1 : std::max(1, int(args.number("--rounds", 5)));
   std::vector<double> r_speedup_disc, r_speedup_exact, r_scaling, r_scaling_exact,
-      r_speedup_disc_same;
+      r_speedup_disc_same, r_round_trip;
+  std::vector<std::string> r_cores;
   std::map<std::string, std::vector<Timing>> per_round;
   Timing oct_exact, oct_disc, disc2, exact2;
   std::map<std::string, Timing> ours;
@@ -240,7 +307,13 @@ int main(int argc, char** argv) {
     std::cerr << "timing round " << r + 1 << " of " << rounds << "...\n";
     const Timing od = timeOctomap(kv2, true);
     const Timing d1 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 1);
+    // The cores' round trip just before and just after the two-thread pass (~0.1 s): a round
+    // is "near" when both are below kCoresNearNs, "apart" when both are above.
+    const double rt_before = coreRoundTripNs();
     const Timing d2 = timeDangermap(kv2, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 2);
+    const double rt_after = coreRoundTripNs();
+    r_round_trip.push_back(0.5 * (rt_before + rt_after));
+    r_cores.push_back(coresClass(rt_before, rt_after));
     const Timing oe = timeOctomap(kv2, false);
     const Timing e1 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 1);
     const Timing e2 = timeDangermap(kv2, RayMode::kExact, FreeSpaceBackend::kAuto, 2);
@@ -314,6 +387,22 @@ int main(int argc, char** argv) {
   printRounds("speedup exact", r_speedup_exact);
   printRounds("two-thread scaling discretized", r_scaling);
   printRounds("two-thread scaling exact", r_scaling_exact);
+  printRounds("core round trip ns (disc. 2 threads)", r_round_trip);
+  std::cout << "  " << std::left << std::setw(36) << "cores during it" << std::right;
+  for (const auto& c : r_cores) std::cout << " " << std::setw(7) << c;
+  std::cout << "\n";
+  // Two-thread scaling by where the host had put the two CPUs.
+  std::map<std::string, std::vector<double>> scaling_by_cores;
+  for (std::size_t r = 0; r < r_cores.size(); ++r) {
+    scaling_by_cores[r_cores[r]].push_back(r_scaling[r]);
+  }
+  for (const char* c : {"near", "apart"}) {
+    const auto it = scaling_by_cores.find(c);
+    if (it == scaling_by_cores.end()) continue;
+    std::cout << "  two-thread scaling discretized, cores " << std::left << std::setw(6) << c
+              << std::right << " median " << perf::median(it->second) << " over "
+              << it->second.size() << " round(s)\n";
+  }
   const double speedup_disc = perf::median(r_speedup_disc);
   const double speedup_disc_same = perf::median(r_speedup_disc_same);
   const double speedup_exact = perf::median(r_speedup_exact);
@@ -480,11 +569,20 @@ int main(int argc, char** argv) {
   out["thread_scaling_rig_batches"] = rig_scaling;
   out["rounds"] = rounds;
   out["machine_stream_scaling"] = bw2 / bw1;
+  out["core_round_trip_ns"] = perf::median(r_round_trip);
+  for (const char* c : {"near", "apart"}) {
+    const auto it = scaling_by_cores.find(c);
+    out[std::string("thread_scaling_cores_") + c] = it == scaling_by_cores.end()
+                                                        ? nlohmann::json(nullptr)
+                                                        : nlohmann::json(perf::median(it->second));
+  }
   out["per_round"] = {{"speedup_discretized", r_speedup_disc},
                       {"speedup_discretized_same_rays", r_speedup_disc_same},
                       {"speedup_exact", r_speedup_exact},
                       {"thread_scaling", r_scaling},
-                      {"thread_scaling_exact", r_scaling_exact}};
+                      {"thread_scaling_exact", r_scaling_exact},
+                      {"core_round_trip_ns", r_round_trip},
+                      {"cores", r_cores}};
   out["memory_ratio"] = double(disc1.memory_bytes) / double(oct_disc.memory_bytes);
   std::cout << out.dump() << std::endl;
   return 0;
