@@ -382,6 +382,14 @@ int main(int argc, char** argv) {
     std::cout << "   median " << perf::median(v) << "\n";
   };
   std::cout << "  per round (each ratio between passes run one after the other):\n";
+  auto roundMs = [&](const std::string& name) {
+    std::vector<double> v;
+    for (const auto& t : per_round[name]) v.push_back(t.median_ms);
+    return v;
+  };
+  printRounds("OctoMap discretize=true, ms", roundMs("octomap/discretized"));
+  printRounds("dangermap discretized, 1 thread, ms", roundMs("discretized/auto"));
+  printRounds("dangermap discretized, 2 threads, ms", roundMs("discretized/auto 2 threads"));
   printRounds("speedup discretized (auto backend)", r_speedup_disc);
   printRounds("speedup discretized, one ray/voxel", r_speedup_disc_same);
   printRounds("speedup exact", r_speedup_exact);
