@@ -201,7 +201,8 @@ std::pair<double, double> streamingBandwidth(std::size_t words) {
 // thread writes and the other reads pays this latency per line, and so do the stages of one
 // frame split over two threads. On a virtual machine the host may move the two virtual CPUs
 // between cores that share a cache and cores that do not from one second to the next (this
-// machine: about 100 ns, and 240–480 ns).
+// machine: about 100 ns, and 240–1150 ns). A thread that has waited long yields, so that the
+// probe ends even where both threads share one CPU (then it reports the scheduler's time).
 double coreRoundTripNs() {
   cpu_set_t allowed;
   CPU_ZERO(&allowed);
@@ -218,6 +219,11 @@ double coreRoundTripNs() {
     pthread_setaffinity_np(pthread_self(), sizeof(one), &one);
   };
   constexpr int kHandOvers = 20000;
+  auto waitFor = [](const std::atomic<int>& turn, int value) {
+    for (int polls = 1; turn.load(std::memory_order_acquire) != value; ++polls) {
+      if (polls % 4096 == 0) std::this_thread::yield();
+    }
+  };
   std::vector<double> runs;
   for (int run = 0; run < 3; ++run) {
     alignas(64) std::atomic<int> turn{0};
@@ -227,16 +233,14 @@ double coreRoundTripNs() {
       const auto t0 = Clock::now();
       for (int i = 0; i < kHandOvers; ++i) {
         turn.store(2 * i + 1, std::memory_order_release);
-        while (turn.load(std::memory_order_acquire) != 2 * i + 2) {
-        }
+        waitFor(turn, 2 * i + 2);
       }
       ns = perf::msSince(t0) * 1e6 / kHandOvers;
     });
     std::thread b([&] {
       pin(cpus[1]);
       for (int i = 0; i < kHandOvers; ++i) {
-        while (turn.load(std::memory_order_acquire) != 2 * i + 1) {
-        }
+        waitFor(turn, 2 * i + 1);
         turn.store(2 * i + 2, std::memory_order_release);
       }
     });
