@@ -403,17 +403,20 @@ int main(int argc, char** argv) {
   std::cout << "  " << std::left << std::setw(36) << "cores during it" << std::right;
   for (const auto& c : r_cores) std::cout << " " << std::setw(7) << c;
   std::cout << "\n";
-  // Two-thread scaling by where the host had put the two CPUs.
+  // Two-thread scaling by where the host had put the two CPUs: the median of the rounds of
+  // each class, for the classes that occurred.
   std::map<std::string, std::vector<double>> scaling_by_cores;
   for (std::size_t r = 0; r < r_cores.size(); ++r) {
     scaling_by_cores[r_cores[r]].push_back(r_scaling[r]);
   }
+  std::map<std::string, double> scaling_cores;  // "near" / "apart" → median scaling
   for (const char* c : {"near", "apart"}) {
     const auto it = scaling_by_cores.find(c);
     if (it == scaling_by_cores.end()) continue;
+    scaling_cores[c] = perf::median(it->second);
     std::cout << "  two-thread scaling discretized, cores " << std::left << std::setw(6) << c
-              << std::right << " median " << perf::median(it->second) << " over "
-              << it->second.size() << " round(s)\n";
+              << std::right << " median " << scaling_cores[c] << " over " << it->second.size()
+              << " round(s)\n";
   }
   const double speedup_disc = perf::median(r_speedup_disc);
   const double speedup_disc_same = perf::median(r_speedup_disc_same);
@@ -583,10 +586,9 @@ int main(int argc, char** argv) {
   out["machine_stream_scaling"] = bw2 / bw1;
   out["core_round_trip_ns"] = perf::median(r_round_trip);
   for (const char* c : {"near", "apart"}) {
-    const auto it = scaling_by_cores.find(c);
-    out[std::string("thread_scaling_cores_") + c] = it == scaling_by_cores.end()
-                                                        ? nlohmann::json(nullptr)
-                                                        : nlohmann::json(perf::median(it->second));
+    const auto it = scaling_cores.find(c);
+    out[std::string("thread_scaling_cores_") + c] =
+        it == scaling_cores.end() ? nlohmann::json(nullptr) : nlohmann::json(it->second);
   }
   out["per_round"] = {{"speedup_discretized", r_speedup_disc},
                       {"speedup_discretized_same_rays", r_speedup_disc_same},
