@@ -1035,36 +1035,15 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         const int v0 = band * kBandRows, v1 = std::min(H, v0 + kBandRows);
         const std::size_t p0 = static_cast<std::size_t>(v0) * W;
         const std::size_t p1 = static_cast<std::size_t>(v1) * W;
-        std::fill(s.px_depth.begin() + p0, s.px_depth.begin() + p1, -1.0f);
+        kernels::fillFloats(s.px_depth.data() + p0, p1 - p0, -1.0f);
         const auto first = std::lower_bound(s.all_pixel.begin(), s.all_pixel.end(), p0);
         const auto last = std::lower_bound(first, s.all_pixel.end(), p1);
         pixel_rays += fillPixels(static_cast<std::size_t>(first - s.all_pixel.begin()),
                                  static_cast<std::size_t>(last - s.all_pixel.begin()));
-        // Column maxima over each tile row's pixel rows (element-wise, vectorised), then the
-        // maximum of each run of 4 columns; the coarse row is the maximum of its tile rows.
-        thread_local std::vector<float> col;
-        col.resize(static_cast<std::size_t>(tiles_w) << kTileShift);
-        float* coarse = s.coarse_depth.data() + static_cast<std::size_t>(band) * coarse_w;
-        std::fill(coarse, coarse + coarse_w, -1.0f);
-        const int tv_end = std::min(tiles_h, (band + 1) << kCoarseShift);
-        for (int tv = band << kCoarseShift; tv < tv_end; ++tv) {
-          float* row = s.tile_depth.data() + static_cast<std::size_t>(tv) * tiles_w;
-          std::fill(col.begin(), col.end(), -1.0f);
-          const int v_end = std::min(H, (tv + 1) << kTileShift);
-          for (int v = tv << kTileShift; v < v_end; ++v) {
-            const float* d = s.px_depth.data() + static_cast<std::size_t>(v) * W;
-            float* c = col.data();
-            for (int uu = 0; uu < W; ++uu) c[uu] = d[uu] > c[uu] ? d[uu] : c[uu];
-          }
-          for (int tu = 0; tu < tiles_w; ++tu) {
-            const float* c = col.data() + (static_cast<std::size_t>(tu) << kTileShift);
-            float m = c[0];
-            for (int k = 1; k < (1 << kTileShift); ++k) m = c[k] > m ? c[k] : m;
-            row[tu] = m;
-            float& cm = coarse[tu >> kCoarseShift];
-            cm = m > cm ? m : cm;
-          }
-        }
+        // The band's tile maxima and its coarse row (kernels/tile_rays.hpp).
+        kernels::tileMaxima(s.px_depth.data(), W, H, band << kCoarseShift,
+                            std::min(tiles_h, (band + 1) << kCoarseShift), s.tile_depth.data(),
+                            s.coarse_depth.data() + static_cast<std::size_t>(band) * coarse_w);
       });
       st.rays = pixel_rays.load();
       const Eigen::Isometry3f T_cam_base = T.inverse();

@@ -1,5 +1,6 @@
 #include "dangermap/kernels/tile_rays.hpp"
 
+#include <algorithm>
 #include <cstddef>
 
 #include "cpu_features.hpp"
@@ -72,6 +73,51 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t bloc
   return _mm512_cmp_ps_mask(v, _mm512_set1_ps(cut), _CMP_GE_OQ);
 }
 
+// Per tile row: the column maxima of 16 columns at a time over the tile's pixel rows (the
+// columns past the image loaded as -1), the four tiles of those columns reduced within their
+// 128-bit lanes (pairs, then quads), and their four maxima reduced for the coarse tile. With no
+// NaN among the depths, max is exact and its order does not matter.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) void tileMaximaAvx512(
+    const float* depth, int width, int height, int tv0, int tv1, float* tiles, float* coarse) {
+  const int tiles_w = (width + 3) >> 2;
+  const int coarse_w = (tiles_w + 3) >> 2;
+  const __m512 none = _mm512_set1_ps(-1.0f);
+  for (int cu = 0; cu < coarse_w; ++cu) coarse[cu] = -1.0f;
+  for (int tv = tv0; tv < tv1; ++tv) {
+    const int v_begin = tv << 2, v_end = std::min(height, v_begin + 4);
+    float* row = tiles + static_cast<std::size_t>(tv) * tiles_w;
+    for (int cu = 0; cu < coarse_w; ++cu) {
+      const int u = cu << 4;
+      const int left = width - u;  // columns of this coarse tile inside the image
+      const __mmask16 cols =
+          left >= 16 ? static_cast<__mmask16>(0xFFFF) : static_cast<__mmask16>((1u << left) - 1u);
+      __m512 m = none;
+      for (int v = v_begin; v < v_end; ++v) {
+        const __m512 d =
+            _mm512_mask_loadu_ps(none, cols, depth + static_cast<std::size_t>(v) * width + u);
+        m = _mm512_maskz_max_ps(0xFFFF, d, m);
+      }
+      __m512 t = _mm512_maskz_max_ps(0xFFFF, m, _mm512_maskz_permute_ps(0xFFFF, m, 0xB1));
+      t = _mm512_maskz_max_ps(0xFFFF, t, _mm512_maskz_permute_ps(0xFFFF, t, 0x4E));
+      const int n_tiles = std::min(4, tiles_w - (cu << 2));
+      const __m128 four = _mm512_maskz_extractf32x4_ps(0xF, _mm512_maskz_compress_ps(0x1111, t), 0);
+      _mm_mask_storeu_ps(row + (cu << 2), static_cast<__mmask8>((1u << n_tiles) - 1u), four);
+      __m128 c = _mm_max_ps(four, _mm_shuffle_ps(four, four, 0xB1));
+      c = _mm_max_ps(c, _mm_shuffle_ps(c, c, 0x4E));
+      coarse[cu] = std::max(coarse[cu], _mm_cvtss_f32(c));
+    }
+  }
+}
+
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) void fillAvx512(float* out,
+                                                                              std::size_t n,
+                                                                              float value) {
+  const __m512 v = _mm512_set1_ps(value);
+  std::size_t i = 0;
+  for (; i + 16 <= n; i += 16) _mm512_storeu_ps(out + i, v);
+  if (i < n) _mm512_mask_storeu_ps(out + i, static_cast<__mmask16>((1u << (n - i)) - 1u), v);
+}
+
 #endif  // DANGERMAP_X86
 
 }  // namespace
@@ -115,6 +161,47 @@ std::uint32_t tileRaysCrossingBox(const ImageRays& rays, int u0, int v0, std::ui
   if (detail::haveAvx512()) return tileAvx512(rays, u0, v0, lanes & 0xFFFFu, zcut, o, lo, hi);
 #endif
   return tileRaysCrossingBoxReference(rays, u0, v0, lanes, zcut, o, lo, hi);
+}
+
+void tileMaximaReference(const float* depth, int width, int height, int tv0, int tv1, float* tiles,
+                         float* coarse) noexcept {
+  const int tiles_w = (width + 3) >> 2;
+  const int coarse_w = (tiles_w + 3) >> 2;
+  for (int cu = 0; cu < coarse_w; ++cu) coarse[cu] = -1.0f;
+  for (int tv = tv0; tv < tv1; ++tv) {
+    for (int tu = 0; tu < tiles_w; ++tu) {
+      float m = -1.0f;
+      for (int v = tv << 2; v < std::min(height, (tv << 2) + 4); ++v) {
+        for (int u = tu << 2; u < std::min(width, (tu << 2) + 4); ++u) {
+          const float d = depth[static_cast<std::size_t>(v) * width + u];
+          m = d > m ? d : m;
+        }
+      }
+      tiles[static_cast<std::size_t>(tv) * tiles_w + tu] = m;
+      coarse[tu >> 2] = m > coarse[tu >> 2] ? m : coarse[tu >> 2];
+    }
+  }
+}
+
+void tileMaxima(const float* depth, int width, int height, int tv0, int tv1, float* tiles,
+                float* coarse) noexcept {
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) {
+    tileMaximaAvx512(depth, width, height, tv0, tv1, tiles, coarse);
+    return;
+  }
+#endif
+  tileMaximaReference(depth, width, height, tv0, tv1, tiles, coarse);
+}
+
+void fillFloats(float* out, std::size_t n, float value) noexcept {
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) {
+    fillAvx512(out, n, value);
+    return;
+  }
+#endif
+  std::fill(out, out + n, value);
 }
 
 }  // namespace dangermap::kernels

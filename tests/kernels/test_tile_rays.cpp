@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <random>
@@ -112,6 +113,70 @@ TEST(TileRays, BlockAtLeastEqualsTheReference) {
           const test::ScopedSimdCap cap(level);
           ASSERT_EQ(blockAtLeast(values.data(), 9, u0, v0, cut), ref) << toString(level);
         }
+      }
+    }
+  }
+}
+
+TEST(TileRays, TileMaximaEqualTheReference) {
+  // Widths and heights with and without partial tiles and coarse tiles; depths in runs of
+  // "no ray" (-1) and of rays, as a cropped frame has them.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> depth(0.3f, 4.5f);
+  std::uniform_int_distribution<int> run(1, 40);
+  const int sizes[][2] = {{512, 424}, {640, 480}, {37, 10}, {16, 4}, {5, 3}, {3, 7}, {21, 17}};
+  for (const auto& size : sizes) {
+    const int W = size[0], H = size[1];
+    const int tiles_w = (W + 3) / 4, tiles_h = (H + 3) / 4, coarse_w = (tiles_w + 3) / 4;
+    std::vector<float> image(static_cast<std::size_t>(W) * H);
+    bool ray = false;
+    for (std::size_t p = 0; p < image.size();) {
+      const int n = run(rng);
+      for (int k = 0; k < n && p < image.size(); ++k, ++p) image[p] = ray ? depth(rng) : -1.0f;
+      ray = !ray;
+    }
+    // The reference over the whole image, and against it the plain definition of one tile.
+    std::vector<float> ref_tiles(static_cast<std::size_t>(tiles_w) * tiles_h, -7.0f);
+    std::vector<float> ref_coarse(coarse_w, -7.0f);
+    tileMaximaReference(image.data(), W, H, 0, tiles_h, ref_tiles.data(), ref_coarse.data());
+    float last = -1.0f;
+    for (int v = 4 * (tiles_h - 1); v < H; ++v) {
+      for (int u = 4 * (tiles_w - 1); u < W; ++u) last = std::max(last, image[v * W + u]);
+    }
+    ASSERT_EQ(ref_tiles.back(), last) << W << "x" << H;
+    // Every band of tile rows (as the integrator calls it: up to 4 tile rows) at every level.
+    for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+      const test::ScopedSimdCap cap(level);
+      for (int tv0 = 0; tv0 < tiles_h; tv0 += 4) {
+        const int tv1 = std::min(tiles_h, tv0 + 4);
+        std::vector<float> want_tiles(ref_tiles.size(), -7.0f), got_tiles(ref_tiles.size(), -7.0f);
+        std::vector<float> want_coarse(coarse_w, -7.0f), got_coarse(coarse_w, -7.0f);
+        tileMaximaReference(image.data(), W, H, tv0, tv1, want_tiles.data(), want_coarse.data());
+        tileMaxima(image.data(), W, H, tv0, tv1, got_tiles.data(), got_coarse.data());
+        ASSERT_EQ(got_tiles, want_tiles)
+            << W << "x" << H << " band " << tv0 << " " << toString(level);
+        ASSERT_EQ(got_coarse, want_coarse)
+            << W << "x" << H << " band " << tv0 << " " << toString(level);
+        for (int tv = tv0; tv < tv1; ++tv) {
+          for (int tu = 0; tu < tiles_w; ++tu) {
+            ASSERT_EQ(got_tiles[tv * tiles_w + tu], ref_tiles[tv * tiles_w + tu]);
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST(TileRays, FillFloatsSetsExactlyTheRange) {
+  for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    for (const std::size_t n : {std::size_t{0}, std::size_t{1}, std::size_t{15}, std::size_t{16},
+                                std::size_t{17}, std::size_t{100}}) {
+      std::vector<float> v(n + 8, 2.0f);
+      fillFloats(v.data() + 3, n, -1.0f);
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        ASSERT_EQ(v[i], i >= 3 && i < 3 + n ? -1.0f : 2.0f)
+            << n << " " << i << " " << toString(level);
       }
     }
   }

@@ -4,6 +4,7 @@
 /// test of the projective free-space backend (which costed voxels did a pixel's ray cross?).
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <cstdint>
 
 namespace dangermap::kernels {
@@ -68,5 +69,22 @@ std::uint32_t blockAtLeast(const float* values, int stride, int u0, int v0, floa
 /// Plain scalar reference of blockAtLeast.
 std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int v0,
                                     float cut) noexcept;
+
+/// The deepest value of every 4 × 4 tile of the tile rows [tv0, tv1) of a `width` × `height`
+/// row-major depth image, and of every coarse tile (4 × 4 tiles) over those rows: tile (tu, tv)
+/// into tiles[tv · tiles_w + tu] and coarse tile cu into coarse[cu], where
+/// tiles_w = ⌈width / 4⌉ and the coarse row has ⌈tiles_w / 4⌉ entries. A tile's pixels outside
+/// the image count as -1, and so does a coarse row's start: each entry is the larger of -1 and
+/// its pixels. Depths are finite or -1 (no NaN). AVX-512 when the CPU has it; the same
+/// values as tileMaximaReference.
+void tileMaxima(const float* depth, int width, int height, int tv0, int tv1, float* tiles,
+                float* coarse) noexcept;
+
+/// Plain scalar reference of tileMaxima.
+void tileMaximaReference(const float* depth, int width, int height, int tv0, int tv1, float* tiles,
+                         float* coarse) noexcept;
+
+/// Sets out[0, n) to `value` (AVX-512 stores when the CPU has it).
+void fillFloats(float* out, std::size_t n, float value) noexcept;
 
 }  // namespace dangermap::kernels
