@@ -290,14 +290,21 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
   LaneCounts counts;
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
+    // z first: sixteen pixels without a finite z (depth images hold invalid pixels in runs)
+    // are dropped without reading their x and y, a third less memory traffic on such runs.
+    // |v| <= FLT_MAX is false for NaN and inf (ordered compare).
+    const __m512 pz = _mm512_loadu_ps(z + i);
+    const __mmask16 finite_z = _mm512_cmp_ps_mask(_mm512_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ);
+    if (finite_z == 0) {
+      counts.non_finite += 16;
+      continue;
+    }
     const __m512 px = _mm512_loadu_ps(x + i);
     const __m512 py = _mm512_loadu_ps(y + i);
-    const __m512 pz = _mm512_loadu_ps(z + i);
-    // |v| <= FLT_MAX is false for NaN and inf (ordered compare).
-    const __mmask16 finite = _mm512_cmp_ps_mask(_mm512_and_ps(px, abs_mask), flt_max, _CMP_LE_OQ) &
-                             _mm512_cmp_ps_mask(_mm512_and_ps(py, abs_mask), flt_max, _CMP_LE_OQ) &
-                             _mm512_cmp_ps_mask(_mm512_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ);
-    if (finite == 0) {  // sixteen invalid pixels (depth images hold them in runs)
+    const __mmask16 finite = finite_z &
+                             _mm512_cmp_ps_mask(_mm512_and_ps(px, abs_mask), flt_max, _CMP_LE_OQ) &
+                             _mm512_cmp_ps_mask(_mm512_and_ps(py, abs_mask), flt_max, _CMP_LE_OQ);
+    if (finite == 0) {
       counts.non_finite += 16;
       continue;
     }
