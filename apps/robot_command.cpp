@@ -95,6 +95,10 @@ int runRobot(int argc, char** argv) {
                });
   flags.option("--frequency", "HZ", "RTDE state rate: 500 e-Series (default), 125 CB3",
                [&](const std::string& v) { config.frequency_hz = std::stod(v); });
+  flags.option("--state-timeout", "S",
+               "stop and hold when no RTDE state arrives for S seconds (default 0.1, at most "
+               "the 1 s connection timeout)",
+               [&](const std::string& v) { config.state_timeout_s = std::stod(v); });
   flags.option("--watch", "S", "print the live state for S seconds (default 2 with no action)",
                [&](const std::string& v) { watch_s = std::stod(v); });
   flags.option("--jog", "JOINT", "jog joint 1..6 (after a typed confirmation)",

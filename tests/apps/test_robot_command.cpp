@@ -40,9 +40,13 @@ hw::sim::Ur5ServerConfig serverConfig() {
   return c;
 }
 
+// The loopback peer and the app share a 2-core machine with the rest of the test run: the
+// state timeout is raised from 0.1 s so that a busy machine does not stop the motions
+// (the stop on stale state is tested in test_ur_loopback).
 std::string ports(const hw::sim::Ur5Server& s) {
   return "--host 127.0.0.1 --rtde-port " + std::to_string(s.rtdePort()) + " --script-port " +
-         std::to_string(s.scriptPort()) + " --dashboard-port " + std::to_string(s.dashboardPort());
+         std::to_string(s.scriptPort()) + " --dashboard-port " + std::to_string(s.dashboardPort()) +
+         " --state-timeout 0.3";
 }
 
 bool atRest(const hw::Joint6& qd) {
@@ -99,6 +103,18 @@ TEST(RobotCommand, RunsAJointTrajectoryFile) {
   EXPECT_NEAR(st.q[2], q[2] + 0.1, 0.005) << r.out;
   EXPECT_NEAR(st.q[0], q[0], 0.005);
   EXPECT_TRUE(atRest(st.qd));
+}
+
+TEST(RobotCommand, RejectsAStateTimeoutOutsideItsRange) {
+  hw::sim::Ur5Server server(serverConfig());
+  const auto before = server.status().q;
+  for (const char* bad : {"0", "-0.1", "2"}) {  // 2 s: above the 1 s connection timeout
+    const AppRun r = run("robot " + ports(server) + " --state-timeout " + bad +
+                         " --jog 1 --speed 0.1 --duration 0.5 --yes --watch 0");
+    EXPECT_NE(r.code, 0) << bad << "\n" << r.out;
+    EXPECT_NE(r.out.find("state_timeout_s"), std::string::npos) << bad << "\n" << r.out;
+  }
+  EXPECT_EQ(server.status().q, before);
 }
 
 TEST(RobotCommand, RefusesATrajectoryThatStartsElsewhere) {
