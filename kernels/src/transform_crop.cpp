@@ -291,7 +291,7 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::size_t cropBl
   std::size_t i = 0;
   for (; i + 16 <= n; i += 16) {
     // z first: sixteen pixels without a finite z (depth images hold invalid pixels in runs)
-    // are dropped without reading their x and y, a third less memory traffic on such runs.
+    // are dropped without loading their x and y.
     // |v| <= FLT_MAX is false for NaN and inf (ordered compare).
     const __m512 pz = _mm512_loadu_ps(z + i);
     const __mmask16 finite_z = _mm512_cmp_ps_mask(_mm512_and_ps(pz, abs_mask), flt_max, _CMP_LE_OQ);
