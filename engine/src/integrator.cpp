@@ -960,6 +960,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       // maxima while its pixels are still in the core's cache.
       constexpr int kTileShift = 2;
       constexpr int kCoarseShift = 2;  // log2 of tiles per coarse tile edge
+      static_assert(kTileShift == 2 && kCoarseShift == 2,
+                    "tileMaxima, tileRaysCrossingBox and blockAtLeast work on 4x4 pixels and "
+                    "4x4 tiles");
       constexpr int kBandRows = 1 << (kTileShift + kCoarseShift);
       const int W = f.camera.width, H = f.camera.height;
       const int tiles_w = (W + (1 << kTileShift) - 1) >> kTileShift;
@@ -1055,8 +1058,6 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       const Eigen::Vector3f edge_z = T_cam_base.linear().col(2) * fres;
       // The footprint scan tests whole 4×4 tiles at once with AVX-512 (kernels/tile_rays.hpp);
       // elsewhere pixel by pixel, stopping at the first crossing.
-      static_assert(kTileShift == 2 && kCoarseShift == 2,
-                    "tileRaysCrossingBox and blockAtLeast test 4x4 pixels and 4x4 tiles");
       const bool tile_simd = kernels::simdLevel() >= kernels::SimdLevel::kAvx512;
       const kernels::ImageRays image_rays{s.px_depth.data(), s.px_index.data(), s.all.x.data(),
                                           s.all.y.data(),    s.all.z.data(),    W};
