@@ -1064,8 +1064,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       // The camera's pixel hints.
       std::vector<std::uint32_t>& hints = impl_->pixel_hint[f.camera_id];
       std::uint32_t* hint = ws.valid() && hints.size() == ws.cellCount() ? hints.data() : nullptr;
-      // Whether a ray crosses the box of costed voxel k (not occupied this frame).
-      auto boxSeenFree = [&](const VoxelKey& k) {
+      // Whether a ray crosses the box of costed voxel k (not occupied this frame), given that
+      // the ray of pixel h (its hint, below) does not, or h >= npx; hint_slot is k's hint.
+      auto boxSeenFreeBesidesHint = [&](const VoxelKey& k, std::uint32_t* hint_slot,
+                                        std::uint32_t h) {
         // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
         const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
                                  static_cast<float>(k.z * res));
@@ -1110,11 +1112,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           const Eigen::Vector3f e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
           return segmentCrossesBox(origin, e, lo, hi) && endsOutside(p);
         };
-        // The pixel that crossed this voxel on the camera's last frame (a still camera sees
-        // a free voxel through the same pixels frame after frame), then the pixel of the
-        // box's centre, before projecting the corners and scanning the footprint: any
-        // crossing pixel decides, and both are pixels of the image.
-        std::uint32_t* hint_slot = hint != nullptr && ws.contains(k) ? hint + ws.index(k) : nullptr;
+        // After the hint (the pixel that crossed this voxel on the camera's last frame), its
+        // neighbours, then the pixel of the box's centre, before projecting the corners and
+        // scanning the footprint: any crossing pixel decides, and all are pixels of the image.
         auto remember = [&](std::size_t p) {
           if (hint_slot != nullptr) {
             __atomic_store_n(hint_slot, static_cast<std::uint32_t>(p), __ATOMIC_RELAXED);
@@ -1137,9 +1137,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           return false;
         };
         if (hint_slot != nullptr) {
-          const std::uint32_t h = __atomic_load_n(hint_slot, __ATOMIC_RELAXED);
           if (h < npx) {
-            if (crosses(h)) return true;
             // Depth noise moves a ray's end from frame to frame: a neighbour of the pixel
             // often crosses when it no longer does.
             const int hu = static_cast<int>(h % static_cast<std::uint32_t>(W));
@@ -1277,9 +1275,47 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       constexpr std::size_t kBlocksPerTask = 8;
       const std::size_t tasks = (s.costed_blocks.size() + kBlocksPerTask - 1) / kBlocksPerTask;
       if (s.task_free.size() < tasks) s.task_free.resize(tasks);
+      // A still camera sees a free voxel through the same pixels frame after frame: the
+      // voxels' hints are tested first, 16 voxels at once (kernels/tile_rays.hpp), each
+      // against its box from its own hint pixel's depth on (the box's nearest corner depth,
+      // from the lower corner's depth and the edges' negative depth steps, less the
+      // millimetre of slack), and only the voxels whose hint fails go on to
+      // boxSeenFreeBesidesHint. A voxel's hint slot is its own, so reading the 16 before
+      // any of them is tested changes nothing.
+      const Eigen::Vector3f depth_row = T_cam_base.linear().row(2).transpose();
+      const float depth_t = T_cam_base.translation().z();
+      const float near_step =
+          std::min(0.0f, edge_x.z()) + std::min(0.0f, edge_y.z()) + std::min(0.0f, edge_z.z());
+      const float far_step =
+          std::max(0.0f, edge_x.z()) + std::max(0.0f, edge_y.z()) + std::max(0.0f, edge_z.z());
       tbb::parallel_for(std::size_t{0}, tasks, [&](std::size_t t) {
         std::vector<VoxelKey>& out = s.task_free[t];
         out.clear();
+        constexpr int kBatch = 16;
+        VoxelKey keys[kBatch];
+        std::uint32_t* slots[kBatch];
+        float lo_x[kBatch], lo_y[kBatch], lo_z[kBatch], zcut[kBatch], far[kBatch];
+        std::uint32_t pixel[kBatch];
+        const kernels::BoxRays batch{lo_x, lo_y, lo_z, zcut, pixel};
+        int n = 0;
+        auto flush = [&] {
+          const std::uint32_t hit = kernels::pixelRaysCrossingBoxes(
+              image_rays, static_cast<std::uint32_t>(npx), batch, n, fres, origin);
+          for (int i = 0; i < n; ++i) {
+            const VoxelKey& k = keys[i];
+            // A box wholly behind the camera is never crossed (as boxSeenFreeBesidesHint).
+            if (((hit >> i) & 1u) != 0 && far[i] > 1e-4f) {
+              const std::uint32_t ray = s.px_index[pixel[i]];
+              const Eigen::Vector3d e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
+              if (!(kernels::pointToKey(e, inv_res) == k)) {  // the ray ends outside the box
+                out.push_back(k);
+                continue;
+              }
+            }
+            if (boxSeenFreeBesidesHint(k, slots[i], pixel[i])) out.push_back(k);
+          }
+          n = 0;
+        };
         const std::size_t end = std::min(s.costed_blocks.size(), (t + 1) * kBlocksPerTask);
         for (std::size_t j = t * kBlocksPerTask; j < end; ++j) {
           const VoxelBlock& b = *s.costed_blocks[j];
@@ -1289,10 +1325,27 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               const int i = w * 64 + __builtin_ctzll(bits);
               bits &= bits - 1;
               const VoxelKey k = voxelKeyOf(b.key, i);
-              if (!isOccupiedThisFrame(k) && boxSeenFree(k)) out.push_back(k);
+              if (isOccupiedThisFrame(k)) continue;
+              std::uint32_t* slot =
+                  hint != nullptr && ws.contains(k) ? hint + ws.index(k) : nullptr;
+              // The box exactly as the DDA sees it, [i·res, (i+1)·res) per axis.
+              const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
+                                       static_cast<float>(k.z * res));
+              const float depth = depth_row.dot(lo) + depth_t;
+              keys[n] = k;
+              slots[n] = slot;
+              lo_x[n] = lo.x();
+              lo_y[n] = lo.y();
+              lo_z[n] = lo.z();
+              zcut[n] = depth + near_step - 1e-3f;
+              far[n] = depth + far_step;
+              pixel[n] = slot != nullptr ? __atomic_load_n(slot, __ATOMIC_RELAXED)
+                                         : static_cast<std::uint32_t>(npx);
+              if (++n == kBatch) flush();
             }
           }
         }
+        flush();
       });
       for (std::size_t t = 0; t < tasks; ++t) {
         u.observed_free.insert(u.observed_free.end(), s.task_free[t].begin(), s.task_free[t].end());

@@ -15,11 +15,39 @@ namespace {
 
 #ifdef DANGERMAP_X86
 
-// segmentCrossesBox in 16 lanes, one pixel each, with the same float operations: the slab
+// segmentCrossesBox in 16 lanes, one ray each, from o to (ex, ey, ez) against the lanes' boxes
+// [lo, hi] (per axis), for the lanes of `alive`, with the same float operations: the slab
 // bounds as min/max in the operand order that gives std::swap's and the ternaries' results
 // (maxps and minps return their second operand when either is NaN), and the per-axis early
 // exit replaced by one test at the end (t0 only grows and t1 only shrinks). The zero-masked
 // forms with every lane set: GCC 12 warns of an uninitialised source in the unmasked ones.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) inline __mmask16 slabsAvx512(
+    __mmask16 alive, const __m512 (&e)[3], const __m512 (&lo)[3], const __m512 (&hi)[3],
+    const Eigen::Vector3f& o) {
+  const __m512 zero = _mm512_setzero_ps();
+  __m512 t0 = zero;
+  __m512 t1 = _mm512_set1_ps(1.0f);
+  for (int a = 0; a < 3; ++a) {
+    const __m512 oa = _mm512_set1_ps(o[a]);
+    const __m512 d = _mm512_sub_ps(e[a], oa);
+    const __mmask16 flat = _mm512_cmp_ps_mask(d, zero, _CMP_EQ_OQ);
+    // A lane that does not move along this axis passes it when o lies in [lo, hi).
+    const __mmask16 outside = static_cast<__mmask16>(_mm512_cmp_ps_mask(oa, lo[a], _CMP_LT_OQ) |
+                                                     _mm512_cmp_ps_mask(oa, hi[a], _CMP_GE_OQ));
+    alive &= static_cast<__mmask16>(~(flat & outside));
+    const __mmask16 moving = static_cast<__mmask16>(~flat);
+    const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), d);
+    const __m512 ta = _mm512_mul_ps(_mm512_sub_ps(lo[a], oa), inv);
+    const __m512 tb = _mm512_mul_ps(_mm512_sub_ps(hi[a], oa), inv);
+    const __m512 low = _mm512_maskz_min_ps(0xFFFF, tb, ta);   // ta > tb ? tb : ta
+    const __m512 high = _mm512_maskz_max_ps(0xFFFF, ta, tb);  // ta > tb ? ta : tb
+    t0 = _mm512_mask_max_ps(t0, moving, low, t0);             // t0 < low ? low : t0
+    t1 = _mm512_mask_min_ps(t1, moving, high, t1);            // high < t1 ? high : t1
+  }
+  return static_cast<__mmask16>(alive & _mm512_cmp_ps_mask(t0, t1, _CMP_LT_OQ));
+}
+
+// tileRaysCrossingBox: one pixel of the tile per lane, one box for all.
 __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t tileAvx512(
     const ImageRays& r, int u0, int v0, std::uint32_t lanes, float zcut, const Eigen::Vector3f& o,
     const Eigen::Vector3f& lo, const Eigen::Vector3f& hi) {
@@ -41,25 +69,39 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t tile
   index = _mm512_inserti32x4(
       index, _mm_loadu_si128(reinterpret_cast<const __m128i*>(r.ray + p0 + 3 * w)), 3);
   const __m512 zero = _mm512_setzero_ps();
-  const float* ends[3] = {r.x, r.y, r.z};
-  __m512 t0 = zero;
-  __m512 t1 = _mm512_set1_ps(1.0f);
-  __mmask16 alive = near;
-  for (int a = 0; a < 3; ++a) {
-    const __m512 e = _mm512_mask_i32gather_ps(zero, near, index, ends[a], 4);
-    const __m512 d = _mm512_sub_ps(e, _mm512_set1_ps(o[a]));
-    const __mmask16 flat = _mm512_cmp_ps_mask(d, zero, _CMP_EQ_OQ);
-    if (o[a] < lo[a] || o[a] >= hi[a]) alive &= static_cast<__mmask16>(~flat);
-    const __mmask16 moving = static_cast<__mmask16>(~flat);
-    const __m512 inv = _mm512_div_ps(_mm512_set1_ps(1.0f), d);
-    const __m512 ta = _mm512_mul_ps(_mm512_set1_ps(lo[a] - o[a]), inv);
-    const __m512 tb = _mm512_mul_ps(_mm512_set1_ps(hi[a] - o[a]), inv);
-    const __m512 low = _mm512_maskz_min_ps(0xFFFF, tb, ta);   // ta > tb ? tb : ta
-    const __m512 high = _mm512_maskz_max_ps(0xFFFF, ta, tb);  // ta > tb ? ta : tb
-    t0 = _mm512_mask_max_ps(t0, moving, low, t0);             // t0 < low ? low : t0
-    t1 = _mm512_mask_min_ps(t1, moving, high, t1);            // high < t1 ? high : t1
-  }
-  return static_cast<std::uint32_t>(alive & _mm512_cmp_ps_mask(t0, t1, _CMP_LT_OQ));
+  const __m512 e[3] = {_mm512_mask_i32gather_ps(zero, near, index, r.x, 4),
+                       _mm512_mask_i32gather_ps(zero, near, index, r.y, 4),
+                       _mm512_mask_i32gather_ps(zero, near, index, r.z, 4)};
+  const __m512 box_lo[3] = {_mm512_set1_ps(lo.x()), _mm512_set1_ps(lo.y()), _mm512_set1_ps(lo.z())};
+  const __m512 box_hi[3] = {_mm512_set1_ps(hi.x()), _mm512_set1_ps(hi.y()), _mm512_set1_ps(hi.z())};
+  return slabsAvx512(near, e, box_lo, box_hi, o);
+}
+
+// pixelRaysCrossingBoxes: one box and its pixel per lane.
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t boxesAvx512(
+    const ImageRays& r, std::uint32_t pixel_count, const BoxRays& b, int n, float size,
+    const Eigen::Vector3f& o) {
+  const __mmask16 lanes = static_cast<__mmask16>(n >= 16 ? 0xFFFFu : (1u << n) - 1u);
+  const __m512i pixel = _mm512_maskz_loadu_epi32(lanes, b.pixel);
+  const __mmask16 valid = _mm512_mask_cmplt_epu32_mask(
+      lanes, pixel, _mm512_set1_epi32(static_cast<std::int32_t>(pixel_count)));
+  if (valid == 0) return 0;
+  const __m512 zero = _mm512_setzero_ps();
+  const __m512 depth = _mm512_mask_i32gather_ps(zero, valid, pixel, r.depth, 4);
+  const __mmask16 near =
+      _mm512_mask_cmp_ps_mask(valid, depth, _mm512_maskz_loadu_ps(lanes, b.zcut), _CMP_GE_OQ);
+  if (near == 0) return 0;
+  const __m512i index = _mm512_mask_i32gather_epi32(_mm512_setzero_si512(), near, pixel, r.ray, 4);
+  const __m512 e[3] = {_mm512_mask_i32gather_ps(zero, near, index, r.x, 4),
+                       _mm512_mask_i32gather_ps(zero, near, index, r.y, 4),
+                       _mm512_mask_i32gather_ps(zero, near, index, r.z, 4)};
+  const __m512 box_lo[3] = {_mm512_maskz_loadu_ps(lanes, b.lo_x),
+                            _mm512_maskz_loadu_ps(lanes, b.lo_y),
+                            _mm512_maskz_loadu_ps(lanes, b.lo_z)};
+  const __m512 edge = _mm512_set1_ps(size);
+  const __m512 box_hi[3] = {_mm512_add_ps(box_lo[0], edge), _mm512_add_ps(box_lo[1], edge),
+                            _mm512_add_ps(box_lo[2], edge)};
+  return slabsAvx512(near, e, box_lo, box_hi, o);
 }
 
 __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t blockAvx512(
@@ -161,6 +203,33 @@ std::uint32_t tileRaysCrossingBox(const ImageRays& rays, int u0, int v0, std::ui
   if (detail::haveAvx512()) return tileAvx512(rays, u0, v0, lanes & 0xFFFFu, zcut, o, lo, hi);
 #endif
   return tileRaysCrossingBoxReference(rays, u0, v0, lanes, zcut, o, lo, hi);
+}
+
+std::uint32_t pixelRaysCrossingBoxesReference(const ImageRays& r, std::uint32_t pixel_count,
+                                              const BoxRays& b, int n, float size,
+                                              const Eigen::Vector3f& o) noexcept {
+  std::uint32_t out = 0;
+  for (int i = 0; i < std::min(n, 16); ++i) {
+    const std::uint32_t p = b.pixel[i];
+    if (p >= pixel_count || !(r.depth[p] >= b.zcut[i])) continue;
+    const std::uint32_t ray = r.ray[p];
+    const Eigen::Vector3f lo(b.lo_x[i], b.lo_y[i], b.lo_z[i]);
+    const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(size);
+    if (segmentCrossesBox(o, Eigen::Vector3f(r.x[ray], r.y[ray], r.z[ray]), lo, hi)) {
+      out |= 1u << i;
+    }
+  }
+  return out;
+}
+
+std::uint32_t pixelRaysCrossingBoxes(const ImageRays& rays, std::uint32_t pixel_count,
+                                     const BoxRays& boxes, int n, float size,
+                                     const Eigen::Vector3f& o) noexcept {
+  if (n <= 0) return 0;
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) return boxesAvx512(rays, pixel_count, boxes, n, size, o);
+#endif
+  return pixelRaysCrossingBoxesReference(rays, pixel_count, boxes, n, size, o);
 }
 
 void tileMaximaReference(const float* depth, int width, int height, int tv0, int tv1, float* tiles,

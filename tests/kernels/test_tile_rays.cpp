@@ -94,6 +94,62 @@ TEST(TileRays, EveryPathEqualsTheReference) {
   EXPECT_LT(crossings, 8 * cases);
 }
 
+TEST(TileRays, PixelRaysCrossingBoxesEqualTheReference) {
+  // Boxes on and around the scene's box, each against a pixel of the scene, some pixels past
+  // the image (no ray) or without a ray, some depth cuts above the pixel's depth.
+  const Eigen::Vector3f lo(0.0f, 0.0f, 0.0f), hi(0.05f, 0.05f, 0.05f);
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> shift(-1, 1);
+  std::uniform_real_distribution<float> cut(-0.2f, 0.4f);
+  std::size_t crossings = 0, cases = 0;
+  for (std::uint32_t seed = 1; seed <= 30; ++seed) {
+    for (const Eigen::Vector3f& o :
+         {Eigen::Vector3f(-0.3f, -0.2f, -0.25f), Eigen::Vector3f(0.02f, 0.03f, -0.4f),
+          Eigen::Vector3f(0.01f, 0.01f, 0.01f), Eigen::Vector3f(0.05f, -0.3f, 0.2f)}) {
+      const Scene s = makeScene(o, lo, hi, seed);
+      const std::uint32_t pixels = static_cast<std::uint32_t>(s.width * s.height);
+      std::uniform_int_distribution<std::uint32_t> pixel(0, pixels + 8);
+      for (int trial = 0; trial < 20; ++trial) {
+        float lx[16], ly[16], lz[16], zc[16];
+        std::uint32_t px[16];
+        for (int i = 0; i < 16; ++i) {
+          // Mostly the scene's box; else a neighbour of it.
+          const bool same = i % 3 != 0;
+          lx[i] = same ? 0.0f : 0.05f * static_cast<float>(shift(rng));
+          ly[i] = same ? 0.0f : 0.05f * static_cast<float>(shift(rng));
+          lz[i] = same ? 0.0f : 0.05f * static_cast<float>(shift(rng));
+          zc[i] = i % 4 == 0 ? -0.5f : cut(rng);  // above -1, the depth of no ray
+          px[i] = pixel(rng);
+        }
+        const BoxRays boxes{lx, ly, lz, zc, px};
+        for (int n = 0; n <= 16; ++n) {
+          const std::uint32_t ref =
+              pixelRaysCrossingBoxesReference(s.rays(), pixels, boxes, n, 0.05f, o);
+          for (int i = 0; i < 16; ++i) {
+            const std::uint32_t p = px[i];
+            const Eigen::Vector3f blo(lx[i], ly[i], lz[i]);
+            const bool want =
+                i < n && p < pixels && s.depth[p] >= zc[i] &&
+                segmentCrossesBox(o, Eigen::Vector3f(s.x[s.ray[p]], s.y[s.ray[p]], s.z[s.ray[p]]),
+                                  blo, blo + Eigen::Vector3f::Constant(0.05f));
+            ASSERT_EQ(((ref >> i) & 1u) != 0, want) << "seed " << seed << " box " << i;
+          }
+          for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+            const test::ScopedSimdCap cap(level);
+            ASSERT_EQ(pixelRaysCrossingBoxes(s.rays(), pixels, boxes, n, 0.05f, o), ref)
+                << toString(level) << " seed " << seed << " n " << n;
+          }
+          crossings += static_cast<std::size_t>(__builtin_popcount(ref));
+          cases += static_cast<std::size_t>(n);
+        }
+      }
+    }
+  }
+  // Both outcomes occur often.
+  EXPECT_GT(crossings, cases / 20);
+  EXPECT_LT(crossings, cases / 2);
+}
+
 TEST(TileRays, BlockAtLeastEqualsTheReference) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(-1.0f, 3.0f);

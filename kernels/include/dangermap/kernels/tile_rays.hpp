@@ -61,6 +61,31 @@ std::uint32_t tileRaysCrossingBoxReference(const ImageRays& rays, int u0, int v0
                                            const Eigen::Vector3f& o, const Eigen::Vector3f& lo,
                                            const Eigen::Vector3f& hi) noexcept;
 
+/// Up to 16 boxes, each with the one pixel whose ray is to be tested against it (structure of
+/// arrays, entry i for box i): the box [lo_i, lo_i + size] per axis, the pixel, and the depth
+/// below which that pixel's ray is not tested (the box's nearest depth, less a slack).
+struct BoxRays {
+  const float* lo_x = nullptr;
+  const float* lo_y = nullptr;
+  const float* lo_z = nullptr;
+  const float* zcut = nullptr;
+  const std::uint32_t* pixel = nullptr;  ///< an entry >= the pixel count: no ray for that box
+};
+
+/// Bit i (i < n ≤ 16) set when box i's pixel is below `pixel_count`, that pixel's depth is
+/// >= its zcut, and its ray from `o` to its end crosses [lo_i, lo_i + size]
+/// (segmentCrossesBox, with the upper corner lo_i + size in float). The entries past n are
+/// not read. AVX-512 when the CPU has it (kernels/simd.hpp); the same mask as
+/// pixelRaysCrossingBoxesReference.
+std::uint32_t pixelRaysCrossingBoxes(const ImageRays& rays, std::uint32_t pixel_count,
+                                     const BoxRays& boxes, int n, float size,
+                                     const Eigen::Vector3f& o) noexcept;
+
+/// Plain scalar reference of pixelRaysCrossingBoxes.
+std::uint32_t pixelRaysCrossingBoxesReference(const ImageRays& rays, std::uint32_t pixel_count,
+                                              const BoxRays& boxes, int n, float size,
+                                              const Eigen::Vector3f& o) noexcept;
+
 /// The entries of the 4 × 4 block at (u0, v0) of a row-major array of `stride` columns (the
 /// whole block inside it) that are >= `cut` (ordered: NaN is not): bit 4·row + column.
 /// AVX-512 when the CPU has it; the same mask as blockAtLeastReference.
