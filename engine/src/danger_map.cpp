@@ -51,6 +51,48 @@ void DangerMap::setWorkspace(const Eigen::Vector3d& lo, const Eigen::Vector3d& h
   if (costedCount() != 0) throw Error("DangerMap::setWorkspace: call before the first frame");
   workspace_ = WorkspaceIndex(lo, hi, resolution());
   changed_flag_.assign(workspace_.cellCount(), 0);
+  const VoxelKey k0 = workspace_.minKey();
+  const VoxelKey k1{k0.x + workspace_.nx() - 1, k0.y + workspace_.ny() - 1,
+                    k0.z + workspace_.nz() - 1};
+  block_table_min_ = blockOf(k0);
+  const BlockKey b1 = blockOf(k1);
+  block_table_nx_ = b1.x - block_table_min_.x + 1;
+  block_table_ny_ = b1.y - block_table_min_.y + 1;
+  block_table_nz_ = b1.z - block_table_min_.z + 1;
+  const std::size_t entries = static_cast<std::size_t>(block_table_nx_) * block_table_ny_ *
+                              static_cast<std::size_t>(block_table_nz_);
+  block_table_.assign(entries <= kMaxBlockTable ? entries : 0, BlockTableEntry{});
+  block_table_stamp_ = 0;
+}
+
+DangerMap::BlockTableEntry* DangerMap::blockTableEntry(const BlockKey& b) noexcept {
+  const auto x = static_cast<std::uint32_t>(b.x - block_table_min_.x);
+  const auto y = static_cast<std::uint32_t>(b.y - block_table_min_.y);
+  const auto z = static_cast<std::uint32_t>(b.z - block_table_min_.z);
+  if (block_table_.empty() || x >= static_cast<std::uint32_t>(block_table_nx_) ||
+      y >= static_cast<std::uint32_t>(block_table_ny_) ||
+      z >= static_cast<std::uint32_t>(block_table_nz_)) {
+    return nullptr;
+  }
+  return &block_table_[x + static_cast<std::size_t>(block_table_nx_) *
+                               (y + static_cast<std::size_t>(block_table_ny_) * z)];
+}
+
+std::uint32_t DangerMap::nextBlockTableStamp() noexcept {
+  if (++block_table_stamp_ == 0) {  // wrapped: no entry may look current
+    for (auto& e : block_table_) e = BlockTableEntry{};
+    block_table_stamp_ = 1;
+  }
+  return block_table_stamp_;
+}
+
+VoxelBlock* DangerMap::tableBlockIfExists(BlockTableEntry& e, const BlockKey& b,
+                                          std::uint32_t stamp) {
+  if (e.stamp != stamp) {
+    e.stamp = stamp;
+    e.block = grid_.mutableBlockIfExists(b);
+  }
+  return e.block;
 }
 
 bool DangerMap::isCosted(const VoxelKey& k) const noexcept {
@@ -191,12 +233,14 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
   const int cam = u.camera_id;
   const auto bit = static_cast<std::uint16_t>(1u << cam);
 
-  // Consecutive keys mostly share a block (they come in image order): the block of the key
-  // before is reused without a hash lookup. Blocks stay where they are until
-  // removeEmptyBlocks at the end.
+  // Each block is looked up in the hash table once per apply: then from the block table
+  // (blocks stay where they are until removeEmptyBlocks at the end), or, for a block outside
+  // it, when it differs from the key before's (consecutive keys mostly share a block).
+  const std::uint32_t stamp = nextBlockTableStamp();
   BlockKey cached_key{INT32_MIN, INT32_MIN, INT32_MIN};
   VoxelBlock* cached = nullptr;
   auto existingBlock = [&](const BlockKey& bk) {
+    if (BlockTableEntry* e = blockTableEntry(bk)) return tableBlockIfExists(*e, bk, stamp);
     if (!(bk == cached_key)) {
       cached_key = bk;
       cached = grid_.mutableBlockIfExists(bk);
@@ -204,6 +248,13 @@ ApplyStats DangerMap::apply(const FrameUpdate& u) {
     return cached;
   };
   auto block = [&](const BlockKey& bk) -> VoxelBlock& {
+    if (BlockTableEntry* e = blockTableEntry(bk)) {
+      if (e->stamp != stamp || e->block == nullptr) {
+        e->stamp = stamp;
+        e->block = &grid_.mutableBlock(bk);
+      }
+      return *e->block;
+    }
     if (!(bk == cached_key) || cached == nullptr) {
       cached_key = bk;
       cached = &grid_.mutableBlock(bk);
@@ -273,12 +324,15 @@ ApplyStats DangerMap::applySplit(const FrameUpdate& u) {
     std::size_t removed = 0;
   };
   std::array<ApplyTask, kApplyOwners> work;
+  // The owners' blocks are distinct, and so are their entries of the block table.
+  const std::uint32_t stamp = nextBlockTableStamp();
   tbb::parallel_for(std::uint32_t{0}, kApplyOwners, [&](std::uint32_t o) {
     ApplyTask& w = work[o];
     BlockKey cached_key{INT32_MIN, INT32_MIN, INT32_MIN};
     VoxelBlock* cached = nullptr;
     auto existingBlock = [&](const VoxelKey& k) {
       const BlockKey bk = blockOf(k);
+      if (BlockTableEntry* e = blockTableEntry(bk)) return tableBlockIfExists(*e, bk, stamp);
       if (!(bk == cached_key)) {
         cached_key = bk;
         cached = grid_.mutableBlockIfExists(bk);

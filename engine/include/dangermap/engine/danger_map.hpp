@@ -153,6 +153,26 @@ class DangerMap : public MapReader {
   ApplyStats applySplit(const FrameUpdate& u);
   void noteChanged(const VoxelKey& k);
 
+  // The blocks one apply() has looked up, by the block's index in the workspace's box of
+  // blocks: an entry is current when its stamp is the apply's. A block stays where it is
+  // until the apply ends (removeEmptyBlocks), so a looked-up pointer holds for the apply.
+  struct BlockTableEntry {
+    std::uint32_t stamp = 0;
+    VoxelBlock* block = nullptr;
+  };
+  // Up to this many entries (16 bytes each); a larger workspace looks its blocks up as before.
+  static constexpr std::size_t kMaxBlockTable = std::size_t{1} << 16;
+  // The entry of block b, or null when b lies outside the table.
+  BlockTableEntry* blockTableEntry(const BlockKey& b) noexcept;
+  // A new apply's stamp (after a wrap, every entry cleared first).
+  std::uint32_t nextBlockTableStamp() noexcept;
+  // Block b for writing if it exists, looked up once per stamp through its entry e.
+  VoxelBlock* tableBlockIfExists(BlockTableEntry& e, const BlockKey& b, std::uint32_t stamp);
+  std::vector<BlockTableEntry> block_table_;
+  std::uint32_t block_table_stamp_ = 0;
+  BlockKey block_table_min_{};
+  int block_table_nx_ = 0, block_table_ny_ = 0, block_table_nz_ = 0;
+
   WorkspaceIndex workspace_;
   std::array<std::vector<VoxelKey>, 32> camera_occupied_;
   std::vector<VoxelKey> changed_;
