@@ -1104,7 +1104,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         auto endsOutside = [&](std::size_t p) {
           const std::uint32_t ray = s.px_index[p];
           const Eigen::Vector3d e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-          return !(kernels::pointToKey(e, inv_res) == k);
+          return !kernels::pointInVoxel(e, k, inv_res);
         };
         auto crosses = [&](std::size_t p) {
           if (!(s.px_depth[p] >= zcut)) return false;
@@ -1307,7 +1307,7 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
             if (((hit >> i) & 1u) != 0 && far[i] > 1e-4f) {
               const std::uint32_t ray = s.px_index[pixel[i]];
               const Eigen::Vector3d e(s.all.x[ray], s.all.y[ray], s.all.z[ray]);
-              if (!(kernels::pointToKey(e, inv_res) == k)) {  // the ray ends outside the box
+              if (!kernels::pointInVoxel(e, k, inv_res)) {  // the ray ends outside the box
                 out.push_back(k);
                 continue;
               }
@@ -1325,7 +1325,9 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               const int i = w * 64 + __builtin_ctzll(bits);
               bits &= bits - 1;
               const VoxelKey k = voxelKeyOf(b.key, i);
-              if (isOccupiedThisFrame(k)) continue;
+              // Written into the batch whether or not the voxel is occupied this frame, and
+              // kept only when it is not: no branch on the stamp, whose loads then overlap.
+              const bool skip = isOccupiedThisFrame(k);
               std::uint32_t* slot =
                   hint != nullptr && ws.contains(k) ? hint + ws.index(k) : nullptr;
               // The box exactly as the DDA sees it, [i·res, (i+1)·res) per axis.
@@ -1341,7 +1343,8 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
               far[n] = depth + far_step;
               pixel[n] = slot != nullptr ? __atomic_load_n(slot, __ATOMIC_RELAXED)
                                          : static_cast<std::uint32_t>(npx);
-              if (++n == kBatch) flush();
+              n += skip ? 0 : 1;
+              if (n == kBatch) flush();
             }
           }
         }

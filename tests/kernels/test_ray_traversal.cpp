@@ -408,5 +408,33 @@ TEST(SegmentVoxelSpans, RejectsNonFiniteInput) {
   EXPECT_TRUE(spans.empty());
 }
 
+// pointInVoxel is pointToKey(p) == k, for the point's own voxel and its neighbours, on random
+// points and on points on voxel faces (where floor's rounding decides), at several sizes.
+TEST(RayTraversal, PointInVoxelAgreesWithPointToKey) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  std::uniform_int_distribution<int> face(-60, 60);
+  std::size_t inside = 0, outside = 0;
+  for (const double res : {0.05, 0.02, 0.1, 0.03}) {
+    const double inv = 1.0 / res;
+    for (int trial = 0; trial < 20000; ++trial) {
+      Eigen::Vector3d p(u(rng), u(rng), u(rng));
+      if (trial % 3 == 0) p.x() = face(rng) * res;  // on a face plane (as rounded)
+      if (trial % 5 == 0) p.z() = std::nextafter(face(rng) * res, 10.0);
+      const VoxelKey own = pointToKey(p, inv);
+      for (int dx = -1; dx <= 1; ++dx) {
+        for (int dz = -1; dz <= 1; ++dz) {
+          const VoxelKey k{own.x + dx, own.y, own.z + dz};
+          const bool want = pointToKey(p, inv) == k;
+          ASSERT_EQ(pointInVoxel(p, k, inv), want) << p.transpose() << " res " << res;
+          ++(want ? inside : outside);
+        }
+      }
+    }
+  }
+  EXPECT_EQ(inside, 4u * 20000u);
+  EXPECT_EQ(outside, 8u * 4u * 20000u);
+}
+
 }  // namespace
 }  // namespace dangermap::kernels

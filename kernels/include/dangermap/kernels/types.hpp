@@ -61,6 +61,19 @@ inline VoxelKey pointToKey(const Eigen::Vector3d& p, double inv_resolution) noex
           coordToIndex(p.z(), inv_resolution)};
 }
 
+/// Whether point p lies in voxel k, that is pointToKey(p, inv_resolution) == k, by
+/// comparison instead of floor: floor(x) is the integer i exactly when i <= x < i + 1 (both
+/// bounds exact in double for any int32 i). For finite p.
+inline bool pointInVoxel(const Eigen::Vector3d& p, const VoxelKey& k,
+                         double inv_resolution) noexcept {
+  auto in = [inv_resolution](double c, std::int32_t i) {
+    const double x = inv_resolution * c;
+    const auto lo = static_cast<double>(i);
+    return x >= lo && x < lo + 1.0;
+  };
+  return in(p.x(), k.x) && in(p.y(), k.y) && in(p.z(), k.z);
+}
+
 /// Centre of a voxel.
 inline Eigen::Vector3d keyToPoint(const VoxelKey& k, double resolution) noexcept {
   return {indexToCoord(k.x, resolution), indexToCoord(k.y, resolution),
