@@ -1229,6 +1229,24 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
         // decides, so the order of the scan does not change the answer.
         const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
         const int tu0 = u0 >> kTileShift, tu1 = u1 >> kTileShift;
+        if (tile_simd && tu1 - tu0 < 16 && tv1 - tv0 < 16) {
+          // A footprint of up to 16 × 16 tiles: all its tiles' deepest rays tested at once,
+          // row by row, then the passing tiles scanned row by row.
+          std::uint16_t row_pass[16];
+          const int rows = tv1 - tv0 + 1;
+          if (kernels::rectAtLeast(s.tile_depth.data(), tiles_w, tu0, tv0, tu1 - tu0 + 1, rows,
+                                   zcut, row_pass)) {
+            for (int r = 0; r < rows && !found; ++r) {
+              std::uint32_t pass = row_pass[r];
+              while (pass != 0 && !found) {
+                const int c = __builtin_ctz(pass);
+                pass &= pass - 1;
+                found = scanTile(tv0 + r, tu0 + c);
+              }
+            }
+          }
+          return found;
+        }
         for (int cv = tv0 >> kCoarseShift; cv <= (tv1 >> kCoarseShift) && !found; ++cv) {
           for (int cu = tu0 >> kCoarseShift; cu <= (tu1 >> kCoarseShift) && !found; ++cu) {
             if (!(s.coarse_depth[static_cast<std::size_t>(cv) * coarse_w + cu] >= zcut)) {

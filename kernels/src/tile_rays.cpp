@@ -115,6 +115,21 @@ __attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) std::uint32_t bloc
   return _mm512_cmp_ps_mask(v, _mm512_set1_ps(cut), _CMP_GE_OQ);
 }
 
+__attribute__((target("avx512f,avx512dq,avx512bw,avx512vl"))) bool rectAvx512(
+    const float* values, int stride, int u0, int v0, int cols, int rows, float cut,
+    std::uint16_t* masks) {
+  const __mmask16 in = static_cast<__mmask16>((1u << cols) - 1u);
+  const __m512 c = _mm512_set1_ps(cut);
+  const float* row = values + static_cast<std::size_t>(v0) * stride + u0;
+  __mmask16 any = 0;
+  for (int r = 0; r < rows; ++r, row += stride) {
+    const __mmask16 m = _mm512_mask_cmp_ps_mask(in, _mm512_maskz_loadu_ps(in, row), c, _CMP_GE_OQ);
+    masks[r] = static_cast<std::uint16_t>(m);
+    any |= m;
+  }
+  return any != 0;
+}
+
 // Per tile row: the column maxima of 16 columns at a time over the tile's pixel rows (the
 // columns past the image loaded as -1), the four tiles of those columns reduced within their
 // 128-bit lanes (pairs, then quads), and their four maxima reduced for the coarse tile. With no
@@ -172,6 +187,30 @@ std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int
     if (v >= cut) out |= 1u << lane;
   }
   return out;
+}
+
+bool rectAtLeastReference(const float* values, int stride, int u0, int v0, int cols, int rows,
+                          float cut, std::uint16_t* masks) noexcept {
+  bool any = false;
+  for (int r = 0; r < rows; ++r) {
+    std::uint16_t m = 0;
+    for (int c = 0; c < cols; ++c) {
+      if (values[static_cast<std::size_t>(v0 + r) * stride + u0 + c] >= cut) {
+        m = static_cast<std::uint16_t>(m | (1u << c));
+      }
+    }
+    masks[r] = m;
+    any = any || m != 0;
+  }
+  return any;
+}
+
+bool rectAtLeast(const float* values, int stride, int u0, int v0, int cols, int rows, float cut,
+                 std::uint16_t* masks) noexcept {
+#ifdef DANGERMAP_X86
+  if (detail::haveAvx512()) return rectAvx512(values, stride, u0, v0, cols, rows, cut, masks);
+#endif
+  return rectAtLeastReference(values, stride, u0, v0, cols, rows, cut, masks);
 }
 
 std::uint32_t blockAtLeast(const float* values, int stride, int u0, int v0, float cut) noexcept {

@@ -174,6 +174,57 @@ TEST(TileRays, BlockAtLeastEqualsTheReference) {
   }
 }
 
+TEST(TileRays, RectAtLeastEqualsTheReference) {
+  // A 21 × 18 array with a NaN and values equal to a cut; every rectangle size from 1 × 1 to
+  // 16 × 16 at several places, including against the array's right and bottom edges.
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1.0f, 3.0f);
+  const int stride = 21, height = 18;
+  std::vector<float> values(static_cast<std::size_t>(stride) * height);
+  for (float& v : values) v = u(rng);
+  values[30] = std::numeric_limits<float>::quiet_NaN();
+  values[47] = 1.0f;
+  values[200] = 1.0f;
+  std::size_t set = 0, cases = 0;
+  for (int rows = 1; rows <= 16; ++rows) {
+    for (int cols = 1; cols <= 16; ++cols) {
+      for (const int u0 : {0, 2, stride - cols}) {
+        for (const int v0 : {0, 1, height - rows}) {
+          for (const float cut : {-2.0f, 1.0f, 2.8f, 4.0f}) {
+            std::uint16_t ref[16];
+            const bool any =
+                rectAtLeastReference(values.data(), stride, u0, v0, cols, rows, cut, ref);
+            bool want_any = false;
+            for (int r = 0; r < rows; ++r) {
+              for (int c = 0; c < 16; ++c) {
+                const bool want =
+                    c < cols && values[static_cast<std::size_t>(v0 + r) * stride + u0 + c] >= cut;
+                ASSERT_EQ(((ref[r] >> c) & 1u) != 0, want);
+                want_any = want_any || want;
+                set += want ? 1 : 0;
+              }
+            }
+            ASSERT_EQ(any, want_any);
+            for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+              const test::ScopedSimdCap cap(level);
+              std::uint16_t got[16];
+              ASSERT_EQ(rectAtLeast(values.data(), stride, u0, v0, cols, rows, cut, got), any)
+                  << toString(level);
+              for (int r = 0; r < rows; ++r) {
+                ASSERT_EQ(got[r], ref[r]) << toString(level) << " row " << r << " of " << cols
+                                          << " x " << rows << " at " << u0 << "," << v0;
+              }
+            }
+            cases += static_cast<std::size_t>(rows * cols);
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(set, cases / 10);
+  EXPECT_LT(set, cases);
+}
+
 TEST(TileRays, TileMaximaEqualTheReference) {
   // Widths and heights with and without partial tiles and coarse tiles; depths in runs of
   // "no ray" (-1) and of rays, as a cropped frame has them.
