@@ -207,6 +207,9 @@ bool rectAtLeastReference(const float* values, int stride, int u0, int v0, int c
 
 bool rectAtLeast(const float* values, int stride, int u0, int v0, int cols, int rows, float cut,
                  std::uint16_t* masks) noexcept {
+  if (cols <= 0 || rows <= 0) return false;  // an empty rectangle (outside the contract)
+  cols = std::min(cols, 16);
+  rows = std::min(rows, 16);
 #ifdef DANGERMAP_X86
   if (detail::haveAvx512()) return rectAvx512(values, stride, u0, v0, cols, rows, cut, masks);
 #endif

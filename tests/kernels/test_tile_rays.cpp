@@ -223,6 +223,14 @@ TEST(TileRays, RectAtLeastEqualsTheReference) {
   }
   EXPECT_GT(set, cases / 10);
   EXPECT_LT(set, cases);
+  // An empty rectangle (a footprint outside the image) has no entry, on every path.
+  for (const SimdLevel level : test::simdLevelsOnThisCpu()) {
+    const test::ScopedSimdCap cap(level);
+    std::uint16_t masks[16];
+    EXPECT_FALSE(rectAtLeast(values.data(), stride, 3, 2, 0, 4, -2.0f, masks));
+    EXPECT_FALSE(rectAtLeast(values.data(), stride, 3, 2, 4, 0, -2.0f, masks));
+    EXPECT_FALSE(rectAtLeast(values.data(), stride, 3, 2, -5, 3, -2.0f, masks));
+  }
 }
 
 TEST(TileRays, TileMaximaEqualTheReference) {
