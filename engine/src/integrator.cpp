@@ -1224,10 +1224,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
           }
           return false;
         };
-        bool found = false;
-        // The footprint by coarse tiles, then tiles, then pixels: any crossing pixel
-        // decides, so the order of the scan does not change the answer.
         if (u0 > u1 || v0 > v1) return false;  // the box projects outside the image
+        // The footprint by tiles (by coarse tiles first when it is large), then pixels: any
+        // crossing pixel decides, so the order of the scan does not change the answer.
+        bool found = false;
         const int tv0 = v0 >> kTileShift, tv1 = v1 >> kTileShift;
         const int tu0 = u0 >> kTileShift, tu1 = u1 >> kTileShift;
         if (tile_simd && tu1 - tu0 < 16 && tv1 - tv0 < 16) {
