@@ -1064,13 +1064,11 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
       // The camera's pixel hints.
       std::vector<std::uint32_t>& hints = impl_->pixel_hint[f.camera_id];
       std::uint32_t* hint = ws.valid() && hints.size() == ws.cellCount() ? hints.data() : nullptr;
-      // Whether a ray crosses the box of costed voxel k (not occupied this frame), given that
-      // the ray of pixel h (its hint, below) does not, or h >= npx; hint_slot is k's hint.
-      auto boxSeenFreeBesidesHint = [&](const VoxelKey& k, std::uint32_t* hint_slot,
-                                        std::uint32_t h) {
-        // The box exactly as the DDA sees it: [i·res, (i+1)·res) per axis.
-        const Eigen::Vector3f lo(static_cast<float>(k.x * res), static_cast<float>(k.y * res),
-                                 static_cast<float>(k.z * res));
+      // Whether a ray crosses the box of costed voxel k (not occupied this frame; its lower
+      // corner lo), given that the ray of pixel h (its hint, below) does not, or h >= npx;
+      // hint_slot is k's hint.
+      auto boxSeenFreeBesidesHint = [&](const VoxelKey& k, const Eigen::Vector3f& lo,
+                                        std::uint32_t* hint_slot, std::uint32_t h) {
         const Eigen::Vector3f hi = lo + Eigen::Vector3f::Constant(fres);
         // The corners in the camera frame: the lower corner transformed, plus the box's edges
         // (rotated once per frame). Rounding moves them by far less than the footprint's
@@ -1331,7 +1329,10 @@ FrameStats Integrator::prepare(const kernels::Frame& f, Scratch& s, FrameUpdate&
                 continue;
               }
             }
-            if (boxSeenFreeBesidesHint(k, slots[i], pixel[i])) out.push_back(k);
+            if (boxSeenFreeBesidesHint(k, Eigen::Vector3f(lo_x[i], lo_y[i], lo_z[i]), slots[i],
+                                       pixel[i])) {
+              out.push_back(k);
+            }
           }
           n = 0;
         };
