@@ -138,7 +138,8 @@ struct Integrator::Scratch {
 
 struct Integrator::Impl {
   tbb::task_arena arena;
-  std::vector<std::unique_ptr<Scratch>> scratch;  // one per frame slot of a batch
+  std::vector<std::unique_ptr<Scratch>> scratch;       // one per frame slot of a batch
+  std::vector<std::unique_ptr<tbb::task_arena>> solo;  // one-thread arena per frame slot
   // Projective backend, per camera and workspace cell: the pixel whose ray last crossed that
   // cell's voxel (kNoPixel when none has), tried before any other on the camera's next frame.
   // A hint only orders the search (any crossing pixel decides); the answer is the same
@@ -1439,11 +1440,26 @@ std::vector<FrameStats> Integrator::integrateBatch(
   // Parallel stage: every admitted frame against the map as it was before the batch.
   impl_->arena.execute([&] {
     for (std::size_t j = 0; j < order.size(); ++j) impl_->slot(j);
-    tbb::parallel_for(std::size_t{0}, order.size(), [&](std::size_t j) {
+    const bool solo = order.size() > 1 && tbb::this_task_arena::max_concurrency() > 1;
+    auto prepareSlot = [&](std::size_t j) {
       const std::size_t i = order[j];
       stats[i] = prepare(*frames[i], *impl_->scratch[j], updates[i]);
       if (updates[i].occupied.empty() && stats[i].rays == 0) stats[i].status = FrameStatus::kEmpty;
-    });
+    };
+    if (!solo) {
+      tbb::parallel_for(std::size_t{0}, order.size(), prepareSlot);
+      return;
+    }
+    // Two or more frames: each runs on one thread, in that slot's one-thread arena, so that
+    // a frame's stages hand their data on within one core's caches; the threads take the
+    // frames as they come.
+    while (impl_->solo.size() < order.size()) {
+      impl_->solo.push_back(std::make_unique<tbb::task_arena>(1));
+    }
+    tbb::parallel_for(
+        std::size_t{0}, order.size(),
+        [&](std::size_t j) { impl_->solo[j]->execute([&] { prepareSlot(j); }); },
+        tbb::simple_partitioner{});
   });
 
   // Apply in stamp order, a frame at a time (each split over the arena's threads by block).

@@ -401,6 +401,60 @@ TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
   }
 }
 
+// Batches of frames from three cameras (three frames, one, two), which the threads take a
+// frame each: the same map, counts and occupied-now layer as on one thread.
+TEST(IntegratorThreads, BatchesGiveTheSameMapOnOneTwoAndThreeThreads) {
+  const std::array<Eigen::Vector3d, 3> eyes{Eigen::Vector3d(1.9, 0.8, 1.2),
+                                            Eigen::Vector3d(1.4, -1.3, 1.0),
+                                            Eigen::Vector3d(-0.3, 0.2, 2.0)};
+  std::vector<std::vector<Frame>> batches;
+  for (int i = 0; i < 6; ++i) {
+    auto boxes = testing::defaultBoxes();
+    const double y = -0.6 + 0.2 * i;
+    boxes.push_back({{-0.1, y, 0.0}, {0.0, y + 0.1, 0.9}});
+    std::vector<Frame> batch;
+    for (int cam = 0; cam < 3; ++cam) {
+      if (i % 3 == 1 && cam != 0) continue;  // a batch of one frame
+      if (i % 3 == 2 && cam == 0) continue;  // a batch of two
+      batch.push_back(cameraFrame(0.1 * i + 0.01 * cam, cam, boxes, eyes[cam], 256, 200));
+    }
+    batches.push_back(std::move(batch));
+  }
+  for (IntegratorConfig config :
+       {plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kAuto), IntegratorConfig{}}) {
+    using Voxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
+    std::vector<std::vector<Voxel>> maps;
+    std::vector<std::vector<std::size_t>> counts;
+    std::vector<std::size_t> occupied_now;
+    for (int threads : {1, 2, 3}) {
+      config.num_threads = threads;
+      Integrator integ(config);
+      std::vector<std::size_t> n;
+      for (const auto& b : batches) {
+        for (const auto& st : integ.integrateBatch(b)) {
+          ASSERT_EQ(st.status, FrameStatus::kIntegrated);
+          n.insert(n.end(), {st.occupied_voxels, st.observed_free, st.rays, st.outliers,
+                             st.apply.decayed, st.apply.removed});
+        }
+      }
+      std::vector<Voxel> m;
+      integ.map().forEachCosted([&](const VoxelKey& k, float cost) {
+        m.emplace_back(k.x, k.y, k.z, cost, integ.map().lastUpdate(k));
+      });
+      maps.push_back(std::move(m));
+      counts.push_back(std::move(n));
+      occupied_now.push_back(integ.snapshot()->occupiedNowCentres().size());
+    }
+    ASSERT_GT(maps[0].size(), 100u);
+    ASSERT_GT(occupied_now[0], 100u);
+    for (std::size_t t = 1; t < maps.size(); ++t) {
+      EXPECT_EQ(maps[0], maps[t]) << t + 1 << " threads";
+      EXPECT_EQ(counts[0], counts[t]) << t + 1 << " threads";
+      EXPECT_EQ(occupied_now[0], occupied_now[t]) << t + 1 << " threads";
+    }
+  }
+}
+
 TEST(IntegratorSnapshot, ReadersSeeConsistentSnapshotsDuringIntegration) {
   const auto frames = movingObstacleSequence();
   // One integrator thread (TBB runs inline) against one reader thread: what TSan checks here
