@@ -251,6 +251,96 @@ double coreRoundTripNs() {
   return perf::median(runs);
 }
 
+// Rows [r0, r1) of an organised frame as a frame of their own (the principal point moved
+// with them).
+Frame frameRows(const Frame& f, int r0, int r1) {
+  Frame g = f;
+  const std::size_t w = static_cast<std::size_t>(f.camera.width);
+  g.camera.height = r1 - r0;
+  g.camera.cy -= r0;
+  for (auto [to, from] : {std::pair{&g.points.x, &f.points.x}, std::pair{&g.points.y, &f.points.y},
+                          std::pair{&g.points.z, &f.points.z}}) {
+    to->assign(from->begin() + r0 * w, from->begin() + r1 * w);
+  }
+  return g;
+}
+
+// The machine's ceiling for one frame's work on two threads when the threads share nothing:
+// each frame's rows are split in two and each part goes into a map of its own, on a thread of
+// its own (one thread each), both parts of a frame started together. The split row is chosen
+// so that the two parts take equally long on one thread. This is less work than the whole
+// frame into one map (each map holds only its part's voxels), so the ratio bounds from above
+// what splitting one frame over two threads can give on this machine at this moment.
+struct HalvesCeiling {
+  int split_row = 0;
+  double whole_ms = 0.0;                 // the whole frame, one thread, median
+  double top_ms = 0.0, bottom_ms = 0.0;  // each part alone, one thread, median
+  double both_ms = 0.0;                  // both parts at once, median
+};
+
+HalvesCeiling privateHalvesCeiling(const std::vector<SharedFrame>& frames) {
+  HalvesCeiling h;
+  if (frames.empty() || !frames.front().frame.organised) return h;
+  const IntegratorConfig cfg = comparisonConfig(RayMode::kDiscretized, FreeSpaceBackend::kAuto, 1);
+  const int H = frames.front().frame.camera.height;
+  auto pass = [&](const std::vector<Frame>& fs) {
+    Integrator integ(cfg);
+    std::vector<double> ms;
+    for (const auto& f : fs) {
+      const auto t0 = Clock::now();
+      integ.integrate(f);
+      ms.push_back(perf::msSince(t0));
+    }
+    return perf::median(ms);
+  };
+  auto parts = [&](int row, std::size_t n, std::vector<Frame>& top, std::vector<Frame>& bottom) {
+    top.clear();
+    bottom.clear();
+    for (std::size_t i = 0; i < n; ++i) {
+      top.push_back(frameRows(frames[i].frame, 0, row));
+      bottom.push_back(frameRows(frames[i].frame, row, H));
+    }
+  };
+  // The balanced split, by bisection (each step a pass over all the frames).
+  std::vector<Frame> top, bottom;
+  int lo = H / 8, hi = H - H / 8;
+  while (hi - lo > 2) {
+    const int mid = (lo + hi) / 2;
+    parts(mid, frames.size(), top, bottom);
+    (pass(top) < pass(bottom) ? lo : hi) = mid;
+  }
+  h.split_row = (lo + hi) / 2;
+  parts(h.split_row, frames.size(), top, bottom);
+  std::vector<Frame> whole;
+  for (const auto& f : frames) whole.push_back(f.frame);
+  h.whole_ms = pass(whole);
+  h.top_ms = pass(top);
+  h.bottom_ms = pass(bottom);
+  // Both parts at once: this thread takes the top rows, a second the bottom rows.
+  Integrator a(cfg), b(cfg);
+  std::atomic<int> go{-1}, done{-1};
+  std::thread worker([&] {
+    for (int i = 0; i < static_cast<int>(bottom.size()); ++i) {
+      while (go.load(std::memory_order_acquire) < i) {
+      }
+      b.integrate(bottom[i]);
+      done.store(i, std::memory_order_release);
+    }
+  });
+  std::vector<double> ms;
+  for (int i = 0; i < static_cast<int>(top.size()); ++i) {
+    const auto t0 = Clock::now();
+    go.store(i, std::memory_order_release);
+    a.integrate(top[i]);
+    while (done.load(std::memory_order_acquire) < i) {
+    }
+    ms.push_back(perf::msSince(t0));
+  }
+  worker.join();
+  h.both_ms = perf::median(ms);
+  return h;
+}
+
 // Cores whose round trip is below this share a cache (see coreRoundTripNs).
 constexpr double kCoresNearNs = 200.0;
 
@@ -435,7 +525,13 @@ int main(int argc, char** argv) {
   const auto [bw1, bw2] =
       streamingBandwidth(tiny ? (std::size_t{8} << 20) : (std::size_t{64} << 20));
   std::cout << "  machine ceiling: streaming read from memory " << bw1 << " GB/s on one thread, "
-            << bw2 << " GB/s on two (" << bw2 / bw1 << "x)\n\n";
+            << bw2 << " GB/s on two (" << bw2 / bw1 << "x)\n";
+  const HalvesCeiling halves = privateHalvesCeiling(kv2);
+  const double halves_scaling = halves.both_ms > 0.0 ? halves.whole_ms / halves.both_ms : 0.0;
+  std::cout << "  machine ceiling: each frame's rows split at row " << halves.split_row
+            << " into two maps, one thread each, nothing shared: whole frame " << halves.whole_ms
+            << " ms, the parts alone " << halves.top_ms << " / " << halves.bottom_ms
+            << " ms, both at once " << halves.both_ms << " ms (" << halves_scaling << "x)\n\n";
 
   // ---- Agreement with OctoMap's computeUpdate ------------------------------------------
   double worst_disc = 1.0, worst_exact = 1.0;
@@ -584,6 +680,7 @@ int main(int argc, char** argv) {
   out["thread_scaling_rig_batches"] = rig_scaling;
   out["rounds"] = rounds;
   out["machine_stream_scaling"] = bw2 / bw1;
+  out["machine_private_halves_scaling"] = halves_scaling;
   out["core_round_trip_ns"] = perf::median(r_round_trip);
   for (const char* c : {"near", "apart"}) {
     const auto it = scaling_cores.find(c);
