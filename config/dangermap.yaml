@@ -36,6 +36,7 @@ integrator:
   backend: auto                      # auto | dda | embree | projective
   max_range_m: -1.0                  # longer rays are cut, no endpoint; < 0 off
   num_threads: 0                     # TBB arena size; 0 = all cores
+  split_single_frames: true          # a frame on its own over the threads (false: on one)
   max_cameras: 16                    # camera ids in [0, max_cameras), <= 16
   self_filter: capsules              # capsules | ray_mask (robot points: inside a link, or on a ray that meets one)
   self_filter_tolerance_m: 0.02      # ray_mask: how far behind the body a point may lie

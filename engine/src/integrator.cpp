@@ -1437,8 +1437,14 @@ std::vector<FrameStats> Integrator::integrateBatch(
     }
   }
 
+  // A frame on its own is split over the threads, or runs on one of them with its map update
+  // (IntegratorConfig::split_single_frames).
+  const bool one_thread = order.size() == 1 && !config_.split_single_frames;
+  if (impl_->solo.empty()) impl_->solo.push_back(std::make_unique<tbb::task_arena>(1));
+  tbb::task_arena& arena = one_thread ? *impl_->solo[0] : impl_->arena;
+
   // Parallel stage: every admitted frame against the map as it was before the batch.
-  impl_->arena.execute([&] {
+  arena.execute([&] {
     for (std::size_t j = 0; j < order.size(); ++j) impl_->slot(j);
     const bool solo = order.size() > 1 && tbb::this_task_arena::max_concurrency() > 1;
     auto prepareSlot = [&](std::size_t j) {
@@ -1464,7 +1470,7 @@ std::vector<FrameStats> Integrator::integrateBatch(
 
   // Apply in stamp order, a frame at a time (each split over the arena's threads by block).
   bool changed = false;
-  impl_->arena.execute([&] {
+  arena.execute([&] {
     for (const std::size_t i : order) {
       if (stats[i].status != FrameStatus::kIntegrated) continue;
       const auto ta = Clock::now();

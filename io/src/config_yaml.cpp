@@ -194,6 +194,7 @@ void readIntegrator(Section s, engine::IntegratorConfig& c) {
   s.readEnum("backend", c.backend, engine::parseBackend);
   s.read("max_range_m", c.max_range_m);
   s.read("num_threads", c.num_threads);
+  s.read("split_single_frames", c.split_single_frames);
   s.read("max_cameras", c.max_cameras);
   s.readEnum("self_filter", c.self_filter, engine::parseSelfFilterMode);
   s.read("self_filter_tolerance_m", c.self_filter_tolerance_m);
@@ -310,6 +311,8 @@ std::string integratorConfigToYaml(const engine::IntegratorConfig& c) {
   line(os, 2, "backend", engine::toString(c.backend), "auto | dda | embree | projective");
   line(os, 2, "max_range_m", number(c.max_range_m), "longer rays are cut, no endpoint; < 0 off");
   line(os, 2, "num_threads", std::to_string(c.num_threads), "TBB arena size; 0 = all cores");
+  line(os, 2, "split_single_frames", boolean(c.split_single_frames),
+       "a frame on its own over the threads (false: on one)");
   line(os, 2, "max_cameras", std::to_string(c.max_cameras),
        "camera ids in [0, max_cameras), <= 16");
   line(os, 2, "self_filter", engine::toString(c.self_filter),

@@ -336,14 +336,17 @@ TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
   const auto frames = movingObstacleSequence();
   auto c1 = plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kDda);
   c1.num_threads = 1;
-  auto c2 = c1;
-  c2.num_threads = 2;
-  Integrator one(c1), two(c2);
-  for (const auto& f : frames) {
-    one.integrate(f);
-    two.integrate(f);
+  for (const bool split : {true, false}) {
+    auto c2 = c1;
+    c2.num_threads = 2;
+    c2.split_single_frames = split;
+    Integrator one(c1), two(c2);
+    for (const auto& f : frames) {
+      one.integrate(f);
+      two.integrate(f);
+    }
+    EXPECT_EQ(costs(one.map()), costs(two.map())) << "split " << split;
   }
-  EXPECT_EQ(costs(one.map()), costs(two.map()));
 }
 
 // Every parallel stage (transform ranges, endpoint dedup by slabs, projective free space by

@@ -44,6 +44,7 @@ void expectEqualConfigs(const IntegratorConfig& a, const IntegratorConfig& b) {
   EXPECT_EQ(a.backend, b.backend);
   EXPECT_EQ(a.max_range_m, b.max_range_m);
   EXPECT_EQ(a.num_threads, b.num_threads);
+  EXPECT_EQ(a.split_single_frames, b.split_single_frames);
   EXPECT_EQ(a.max_cameras, b.max_cameras);
   EXPECT_EQ(a.self_filter, b.self_filter);
   EXPECT_EQ(a.preprocess.flying_pixel_filter, b.preprocess.flying_pixel_filter);
@@ -85,6 +86,7 @@ IntegratorConfig nonDefaultConfig() {
   c.backend = engine::FreeSpaceBackend::kEmbree;
   c.max_range_m = 3.5;
   c.num_threads = 2;
+  c.split_single_frames = false;
   c.max_cameras = 4;
   c.self_filter = engine::SelfFilterMode::kRayMask;
   c.self_filter_tolerance_m = 0.035;
@@ -149,6 +151,7 @@ integrator:
   backend: embree
   max_range_m: 3.5
   num_threads: 2
+  split_single_frames: false
   max_cameras: 4
   self_filter: ray_mask
   self_filter_tolerance_m: 0.035
@@ -197,6 +200,9 @@ TEST(ConfigYaml, WrongTypesRejectedWithKeyAndValue) {
   EXPECT_CONTAINS(msg, "gpu");
   EXPECT_CONTAINS(errorOf("integrator:\n  ray_mode: 1\n"), "integrator.ray_mode");
   EXPECT_CONTAINS(errorOf("preprocess:\n  outlier_stage: early\n"), "early");
+  msg = errorOf("integrator:\n  split_single_frames: sometimes\n");
+  EXPECT_CONTAINS(msg, "integrator.split_single_frames");
+  EXPECT_CONTAINS(msg, "sometimes");
 }
 
 TEST(ConfigYaml, InvalidValuesRejectedByValidate) {
@@ -256,7 +262,7 @@ TEST(ConfigYaml, ShippedDefaultFileEqualsTheDefaults) {
   std::stringstream text;
   text << in.rdbuf();
   EXPECT_EQ(keyPaths(text.str()), keyPaths(integratorConfigToYaml(IntegratorConfig{})));
-  EXPECT_EQ(keyPaths(text.str()).size(), 36u);  // 31 fields + 5 sections
+  EXPECT_EQ(keyPaths(text.str()).size(), 37u);  // 32 fields + 5 sections
 }
 
 TEST(ConfigYaml, LoadNamesTheFile) {

@@ -92,7 +92,13 @@ struct IntegratorConfig {
   FreeSpaceBackend backend = FreeSpaceBackend::kAuto;  ///< see FreeSpaceBackend
   double max_range_m = -1.0;  ///< OctoMap maxrange: longer rays are cut, no endpoint; < 0 off
   int num_threads = 0;        ///< TBB arena size; 0 = all cores
-  int max_cameras = 16;       ///< camera ids must be in [0, max_cameras); at most 16
+  /// A frame integrated on its own (not one of a batch of several) is split over the arena's
+  /// threads; false runs it, and its map update, on one of them. The map is the same either
+  /// way. Where the CPUs share no cache (a virtual machine's CPUs on separate cores), a
+  /// frame's stages pass their data from one to the other slowly and a split frame can take
+  /// longer than one on a single thread (README, Measuring).
+  bool split_single_frames = true;
+  int max_cameras = 16;  ///< camera ids must be in [0, max_cameras); at most 16
   SelfFilterMode self_filter = SelfFilterMode::kCapsules;  ///< see SelfFilterMode
   double self_filter_tolerance_m = 0.02;  ///< kRayMask: how far behind the body a point may be
   void validate() const;
