@@ -349,6 +349,32 @@ TEST(IntegratorThreads, OneAndTwoThreadsGiveTheSameMap) {
   }
 }
 
+using CostedVoxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
+
+// The map's costed voxels with their cost and last update, in the map's order.
+std::vector<CostedVoxel> costedVoxels(const Integrator& integ) {
+  std::vector<CostedVoxel> m;
+  integ.map().forEachCosted([&](const VoxelKey& k, float cost) {
+    m.emplace_back(k.x, k.y, k.z, cost, integ.map().lastUpdate(k));
+  });
+  return m;
+}
+
+// The counts of a frame that the thread tests compare.
+void appendCounts(const engine::FrameStats& st, std::vector<std::size_t>& n) {
+  n.insert(n.end(), {st.occupied_voxels, st.observed_free, st.rays, st.outliers, st.apply.decayed,
+                     st.apply.removed});
+}
+
+// The snapshot's occupied-now centres, in order (read by the reflex monitor by index).
+std::vector<std::array<float, 3>> occupiedNowCentres(const Integrator& integ) {
+  std::vector<std::array<float, 3>> centres;
+  for (const auto& p : integ.snapshot()->occupiedNowCentres()) {
+    centres.push_back({p.x(), p.y(), p.z()});
+  }
+  return centres;
+}
+
 // Every parallel stage (transform ranges, endpoint dedup by slabs, projective free space by
 // block tasks) against the one-thread run: the same map, voxel for voxel and in the same
 // order, the same stamps and the same per-frame counts, in each mode and backend and with the
@@ -368,31 +394,17 @@ TEST(IntegratorThreads, OneTwoAndThreeThreadsGiveTheSameMapInEveryMode) {
   cases.push_back({"exact/embree", plainConfig(RayMode::kExact, FreeSpaceBackend::kEmbree)});
   cases.push_back({"default pipeline", IntegratorConfig{}});
   for (auto& c : cases) {
-    using Voxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
-    std::vector<std::vector<Voxel>> maps;
+    std::vector<std::vector<CostedVoxel>> maps;
     std::vector<std::vector<std::size_t>> counts;
     std::vector<std::vector<std::array<float, 3>>> occupied_now;
     for (int threads : {1, 2, 3}) {
       c.config.num_threads = threads;
       Integrator integ(c.config);
       std::vector<std::size_t> n;
-      for (const auto& f : frames) {
-        const auto st = integ.integrate(f);
-        n.insert(n.end(), {st.occupied_voxels, st.observed_free, st.rays, st.outliers,
-                           st.apply.decayed, st.apply.removed});
-      }
-      std::vector<Voxel> m;
-      integ.map().forEachCosted([&](const VoxelKey& k, float cost) {
-        m.emplace_back(k.x, k.y, k.z, cost, integ.map().lastUpdate(k));
-      });
-      maps.push_back(std::move(m));
+      for (const auto& f : frames) appendCounts(integ.integrate(f), n);
+      maps.push_back(costedVoxels(integ));
       counts.push_back(std::move(n));
-      // The snapshot's occupied-now centres, in order (read by the reflex monitor by index).
-      std::vector<std::array<float, 3>> centres;
-      for (const auto& p : integ.snapshot()->occupiedNowCentres()) {
-        centres.push_back({p.x(), p.y(), p.z()});
-      }
-      occupied_now.push_back(std::move(centres));
+      occupied_now.push_back(occupiedNowCentres(integ));
     }
     ASSERT_GT(maps[0].size(), 100u) << c.name;
     ASSERT_GT(occupied_now[0].size(), 100u) << c.name;
@@ -425,10 +437,9 @@ TEST(IntegratorThreads, BatchesGiveTheSameMapOnOneTwoAndThreeThreads) {
   }
   for (IntegratorConfig config :
        {plainConfig(RayMode::kDiscretized, FreeSpaceBackend::kAuto), IntegratorConfig{}}) {
-    using Voxel = std::tuple<int, int, int, float, double>;  // key, cost, last update
-    std::vector<std::vector<Voxel>> maps;
+    std::vector<std::vector<CostedVoxel>> maps;
     std::vector<std::vector<std::size_t>> counts;
-    std::vector<std::size_t> occupied_now;
+    std::vector<std::vector<std::array<float, 3>>> occupied_now;
     for (int threads : {1, 2, 3}) {
       config.num_threads = threads;
       Integrator integ(config);
@@ -436,20 +447,15 @@ TEST(IntegratorThreads, BatchesGiveTheSameMapOnOneTwoAndThreeThreads) {
       for (const auto& b : batches) {
         for (const auto& st : integ.integrateBatch(b)) {
           ASSERT_EQ(st.status, FrameStatus::kIntegrated);
-          n.insert(n.end(), {st.occupied_voxels, st.observed_free, st.rays, st.outliers,
-                             st.apply.decayed, st.apply.removed});
+          appendCounts(st, n);
         }
       }
-      std::vector<Voxel> m;
-      integ.map().forEachCosted([&](const VoxelKey& k, float cost) {
-        m.emplace_back(k.x, k.y, k.z, cost, integ.map().lastUpdate(k));
-      });
-      maps.push_back(std::move(m));
+      maps.push_back(costedVoxels(integ));
       counts.push_back(std::move(n));
-      occupied_now.push_back(integ.snapshot()->occupiedNowCentres().size());
+      occupied_now.push_back(occupiedNowCentres(integ));
     }
     ASSERT_GT(maps[0].size(), 100u);
-    ASSERT_GT(occupied_now[0], 100u);
+    ASSERT_GT(occupied_now[0].size(), 100u);
     for (std::size_t t = 1; t < maps.size(); ++t) {
       EXPECT_EQ(maps[0], maps[t]) << t + 1 << " threads";
       EXPECT_EQ(counts[0], counts[t]) << t + 1 << " threads";
