@@ -293,12 +293,12 @@ HalvesCeiling privateHalvesCeiling(const std::vector<SharedFrame>& frames) {
     }
     return perf::median(ms);
   };
-  auto parts = [&](int row, std::size_t n, std::vector<Frame>& top, std::vector<Frame>& bottom) {
+  auto parts = [&](int row, std::vector<Frame>& top, std::vector<Frame>& bottom) {
     top.clear();
     bottom.clear();
-    for (std::size_t i = 0; i < n; ++i) {
-      top.push_back(frameRows(frames[i].frame, 0, row));
-      bottom.push_back(frameRows(frames[i].frame, row, H));
+    for (const auto& f : frames) {
+      top.push_back(frameRows(f.frame, 0, row));
+      bottom.push_back(frameRows(f.frame, row, H));
     }
   };
   // The balanced split, by bisection (each step a pass over all the frames).
@@ -306,14 +306,12 @@ HalvesCeiling privateHalvesCeiling(const std::vector<SharedFrame>& frames) {
   int lo = H / 8, hi = H - H / 8;
   while (hi - lo > 2) {
     const int mid = (lo + hi) / 2;
-    parts(mid, frames.size(), top, bottom);
+    parts(mid, top, bottom);
     (pass(top) < pass(bottom) ? lo : hi) = mid;
   }
   h.split_row = (lo + hi) / 2;
-  parts(h.split_row, frames.size(), top, bottom);
-  std::vector<Frame> whole;
-  for (const auto& f : frames) whole.push_back(f.frame);
-  h.whole_ms = pass(whole);
+  parts(h.split_row, top, bottom);
+  h.whole_ms = timeDangermap(frames, RayMode::kDiscretized, FreeSpaceBackend::kAuto, 1).median_ms;
   h.top_ms = pass(top);
   h.bottom_ms = pass(bottom);
   // Both parts at once: this thread takes the top rows, a second the bottom rows.
