@@ -1440,7 +1440,10 @@ std::vector<FrameStats> Integrator::integrateBatch(
   // A frame on its own is split over the threads, or runs on one of them with its map update
   // (IntegratorConfig::split_single_frames).
   const bool one_thread = order.size() == 1 && !config_.split_single_frames;
-  if (impl_->solo.empty()) impl_->solo.push_back(std::make_unique<tbb::task_arena>(1));
+  // One-thread arenas, one per frame slot (also for a batch of several frames, below).
+  while (impl_->solo.size() < std::max<std::size_t>(1, order.size())) {
+    impl_->solo.push_back(std::make_unique<tbb::task_arena>(1));
+  }
   tbb::task_arena& arena = one_thread ? *impl_->solo[0] : impl_->arena;
 
   // Parallel stage: every admitted frame against the map as it was before the batch.
@@ -1459,9 +1462,6 @@ std::vector<FrameStats> Integrator::integrateBatch(
     // Two or more frames: each runs on one thread, in that slot's one-thread arena, so that
     // a frame's stages hand their data on within one core's caches; the threads take the
     // frames as they come.
-    while (impl_->solo.size() < order.size()) {
-      impl_->solo.push_back(std::make_unique<tbb::task_arena>(1));
-    }
     tbb::parallel_for(
         std::size_t{0}, order.size(),
         [&](std::size_t j) { impl_->solo[j]->execute([&] { prepareSlot(j); }); },
