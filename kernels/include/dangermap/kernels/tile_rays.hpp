@@ -91,6 +91,10 @@ std::uint32_t pixelRaysCrossingBoxesReference(const ImageRays& rays, std::uint32
 /// AVX-512 when the CPU has it; the same mask as blockAtLeastReference.
 std::uint32_t blockAtLeast(const float* values, int stride, int u0, int v0, float cut) noexcept;
 
+/// Plain scalar reference of blockAtLeast.
+std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int v0,
+                                    float cut) noexcept;
+
 /// The entries of the `cols` × `rows` rectangle (each 1 to 16) at (u0, v0) of a row-major
 /// array of `stride` columns (the rectangle inside it) that are >= `cut` (ordered: NaN is
 /// not): bit c of masks[r] for entry (u0 + c, v0 + r). True when any entry is. AVX-512 when
@@ -101,10 +105,6 @@ bool rectAtLeast(const float* values, int stride, int u0, int v0, int cols, int 
 /// Plain scalar reference of rectAtLeast.
 bool rectAtLeastReference(const float* values, int stride, int u0, int v0, int cols, int rows,
                           float cut, std::uint16_t* masks) noexcept;
-
-/// Plain scalar reference of blockAtLeast.
-std::uint32_t blockAtLeastReference(const float* values, int stride, int u0, int v0,
-                                    float cut) noexcept;
 
 /// The deepest value of every 4 × 4 tile of the tile rows [tv0, tv1) of a `width` × `height`
 /// row-major depth image, and of every coarse tile (4 × 4 tiles) over those rows: tile (tu, tv)
